@@ -13,7 +13,7 @@
 
 import './ui/ui.css';
 import * as THREE from 'three';
-import { fetchModelFiles, PhysicsClient, PhysicsLoadError } from './physics/client';
+import { fetchModelFiles, fetchPolicyFiles, PhysicsClient, PhysicsLoadError } from './physics/client';
 import { FileError } from './core/errors';
 import { POSE } from './core/protocol';
 import { parseBodyGeoms, type GeomSpec } from './scene/geoms';
@@ -75,6 +75,15 @@ async function boot(): Promise<void> {
   const notices = new Notices(document.body);
   const base = params.get('models') ?? `${import.meta.env.BASE_URL}models/`;
   const files = await fetchModelFiles(base);
+  // Without a usable policy the page still runs: PD tracking with the root assist, and says so.
+  let policyNotice = '';
+  if (params.get('policy') !== 'off') {
+    try {
+      files.policy = await fetchPolicyFiles(params.get('policy') ?? base);
+    } catch (e) {
+      policyNotice = `${e instanceof FileError ? `${e.file}: ${e.problem}` : String(e)}: PD tracking with the root assist instead`;
+    }
+  }
   const skel = files.skeleton;
   const geoms = parseBodyGeoms(files.xml, files.xmlFile, skel.bodyNames);
   const physics = await PhysicsClient.create(files);
@@ -98,7 +107,9 @@ async function boot(): Promise<void> {
   // WebXR users look down their local −Z; turn that into the actor's facing direction.
   stage.xrRig.rotation.y = start.heading + Math.PI;
 
-  const hud = new Hud(document.body, physics.getSettings().assist, (v) => physics.setSettings({ assist: v }));
+  const hud = new Hud(document.body, physics.getSettings().assist, (v) => physics.setSettings({ assist: v }),
+    physics.getSettings().tracker, (t) => physics.setSettings({ tracker: t }));
+  if (policyNotice) notices.show(policyNotice, 'warn');
   createHelp(document.body);
   const headBody = skel.bodyNames.indexOf('head');
   const xr = await XRSessions.create(stage.renderer, stage.xrRig,
@@ -146,6 +157,10 @@ async function boot(): Promise<void> {
   physics.on('restart', (e) => notices.show(`Physics worker stopped (${e.reason}); restarting…`, 'warn'));
   physics.on('ready', (e) => e.restarts > 0 && notices.show(`Physics resumed (restart ${e.restarts})`));
   physics.on('error', (e) => fatal(e));
+  physics.on('policy', (p) => {
+    if (p.state === 'ready') notices.show('Tracking policy loaded: the reactor balances itself, no root assist');
+    else if (p.state === 'error') notices.show(`${p.file}: ${p.reason}: PD tracking with the root assist instead`, 'warn');
+  });
 
   const pose = restPose(skel);
   const actorJoints = new Float64Array(skel.nJoints * 3);
@@ -187,6 +202,7 @@ async function boot(): Promise<void> {
         fps: frameStats.fps(), frameMs: frameStats.meanJsMs(), physicsMs: state.physicsMs, simTime: state.simTime,
         contactsReactorActor: state.contactsReactorActor, contactsReactorFloor: state.contactsReactorFloor,
         resets: state.resetCount, restarts: physics.restarts, mode: xr.mode,
+        tracking: state.policyActive ? `policy ${state.policyMs.toFixed(2)} ms` : physics.getSettings().tracker === 'policy' && physics.policy.state === 'loading' ? 'PD + assist (policy loading)' : 'PD + assist',
       });
       const pi = reaction.info();
       hud.updatePlanner({ msP50: pi.msP50, msP95: pi.msP95, planAge: pi.planAge, steps: pi.steps, stride: pi.stride, mode: pi.mode });
@@ -219,6 +235,7 @@ async function boot(): Promise<void> {
       fps: frameStats.fps(), frameMs: frameStats.meanIntervalMs(), jsMs: frameStats.meanJsMs(),
       contacts: { reactorActor: state.contactsReactorActor, reactorFloor: state.contactsReactorFloor },
       resetCount: state.resetCount, workerRestarts: physics.restarts,
+      tracker: { active: state.policyActive ? 'policy' : 'pd', policyMs: state.policyMs, assistForce: state.assistForce },
       reactor: character(state.reactorJoints, state.reactorBodies),
       actor: character(actorJoints, actorBodies),
       finite: finite(state.reactorBodies) && finite(state.reactorJoints) && finite(actorBodies),
@@ -269,7 +286,9 @@ async function boot(): Promise<void> {
     setSettings: (s) => {
       physics.setSettings(s);
       if (s.assist !== undefined) hud.assist.value = String(s.assist);
+      if (s.tracker !== undefined) hud.tracker.value = s.tracker;
     },
+    policy: () => physics.policy,
     settings: () => physics.getSettings(),
     resetReactor: () => physics.resetReactor(),
     enterXR: () => xr.enter(),

@@ -6,7 +6,8 @@
 
 import type { Side } from '../actor/body';
 import type { Mode } from '../xr/session';
-import type { PhysicsSettings } from '../core/protocol';
+import type { PhysicsSettings, Tracker } from '../core/protocol';
+import type { PolicyStatus } from '../physics/client';
 import type { PlannerSettings } from '../planner/client';
 import type { PlanSamples, ReactionMode } from '../planner/reaction';
 import type { ClipInfo } from '../playback/deck';
@@ -40,6 +41,8 @@ export interface HumanxState {
   contacts: { reactorActor: number; reactorFloor: number };
   resetCount: number;
   workerRestarts: number;
+  /** what tracked the last control step: the policy (no assist) or PD + root assist */
+  tracker: { active: Tracker; policyMs: number; assistForce: number };
   reactor: CharacterState;
   actor: CharacterState;
   /** true when every reactor and actor number is finite */
@@ -150,8 +153,11 @@ export interface HumanxApi {
   playClipText(name: string, text: string, opts?: { loop?: boolean }): ClipInfo;
   /** stop the clip: the puppet drives the actor again */
   stopClip(): void;
+  /** physics settings, among them the root assist and the tracker ('policy' | 'pd') */
   setSettings(s: Partial<PhysicsSettings>): void;
   settings(): PhysicsSettings;
+  /** the tracking policy: 'none' (no files), 'loading', 'ready' (+ policy.json's training record), 'error' */
+  policy(): PolicyStatus;
   resetReactor(): void;
   /** XR: start/stop an immersive-vr session (the emulator, with ?xr=emulate) */
   enterXR(): Promise<void>;

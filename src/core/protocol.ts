@@ -17,7 +17,7 @@
 import type { Skeleton } from './skeleton';
 
 /** Bumped whenever the layout or the messages change incompatibly. */
-export const PROTOCOL_VERSION = 1;
+export const PROTOCOL_VERSION = 2;
 
 /* ------------------------------------------------------------------ layout */
 
@@ -57,8 +57,12 @@ export const SCALAR = {
   QUEUED_FRAMES: 8,
   /** 1 while paused */
   PAUSED: 9,
+  /** 1 when the last control step was driven by the tracking policy (no assist), 0 for PD + assist */
+  TRACKER: 10,
+  /** wall ms of the policy's observation + inference in the last control step (0 without it) */
+  POLICY_MS: 11,
 } as const;
-export const N_SCALARS = 10;
+export const N_SCALARS = 12;
 
 /** Floats per body pose: position xyz + quaternion wxyz. */
 export const POSE = 7;
@@ -181,6 +185,9 @@ export interface PhysicsState {
   controlStep: number;
   queuedFrames: number;
   paused: boolean;
+  /** the last control step ran the tracking policy (else PD + root assist) */
+  policyActive: boolean;
+  policyMs: number;
   reactorBodies: Float64Array;
   actorBodies: Float64Array;
   reactorJoints: Float64Array;
@@ -196,6 +203,7 @@ export function createState(layout: StateLayout): PhysicsState {
   return {
     seq: -1, simTime: 0, physicsMs: 0, assistForce: 0, assistTorque: 0, resetCount: 0,
     contactsReactorActor: 0, contactsReactorFloor: 0, controlStep: 0, queuedFrames: 0, paused: false,
+    policyActive: false, policyMs: 0,
     reactorBodies: v(layout.reactorBodies, layout.nBodies * POSE),
     actorBodies: v(layout.actorBodies, layout.nBodies * POSE),
     reactorJoints: v(layout.reactorJoints, layout.nJoints * 3),
@@ -218,6 +226,8 @@ export function decodeScalars(layout: StateLayout, s: PhysicsState): void {
   s.controlStep = r[o + SCALAR.CONTROL_STEP];
   s.queuedFrames = r[o + SCALAR.QUEUED_FRAMES];
   s.paused = r[o + SCALAR.PAUSED] !== 0;
+  s.policyActive = r[o + SCALAR.TRACKER] !== 0;
+  s.policyMs = r[o + SCALAR.POLICY_MS];
 }
 
 /** Reads a consistent state copy into `s`; returns false (s unchanged) if none was available. */
@@ -245,6 +255,21 @@ export interface PhysicsSettings {
   paused: boolean;
   /** simulated seconds per wall second (1 = real time); the worker never runs more than maxCatchUp steps per tick */
   timeScale: number;
+  /**
+   * 'policy': the tracking policy drives the reactor with no root assist (when policy.onnx
+   * loaded; until then, and without one, PD + assist); 'pd': PD tracking + the root assist.
+   */
+  tracker: Tracker;
+}
+
+export type Tracker = 'policy' | 'pd';
+
+/** policy.onnx + policy.json as the main thread fetched them (the worker checks them against the model). */
+export interface PolicyFiles {
+  model: Uint8Array;
+  modelFile: string;
+  sidecar: unknown;
+  sidecarFile: string;
 }
 
 export const DEFAULT_SETTINGS: PhysicsSettings = {
@@ -253,6 +278,7 @@ export const DEFAULT_SETTINGS: PhysicsSettings = {
   assistMaxTorque: 250,
   paused: false,
   timeScale: 1,
+  tracker: 'policy',
 };
 
 /** main → worker */
@@ -269,6 +295,8 @@ export type ToWorker =
       settings: PhysicsSettings;
       /** after a restart: the last published payload (a `PhysicsState.raw` copy) to resume from */
       resume?: Float64Array;
+      /** the tracking policy, if the page has one */
+      policy?: PolicyFiles;
     }
   | {
       type: 'reference';
@@ -299,5 +327,8 @@ export type FromWorker =
     }
   /** a load failure; the worker stays alive but does not simulate */
   | { type: 'error'; file: string; reason: string }
+  /** the tracking policy loaded (training: policy.json's record) or could not be used */
+  | { type: 'policy'; ok: true; training: Record<string, unknown> }
+  | { type: 'policy'; ok: false; file: string; reason: string }
   /** the reactor was reset; reason e.g. 'nan', 'qacc', 'qvel', 'below-floor', 'far-away', 'mujoco-warning', 'request' */
   | { type: 'reset'; reason: string; simTime: number; count: number };

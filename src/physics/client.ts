@@ -15,7 +15,7 @@
 import {
   DEFAULT_SETTINGS, HEADER, POSE, PROTOCOL_VERSION, createShared, createState, inputBytes, layoutForSkeleton,
   readState, referenceFrameSize, seqWrite, sharedView,
-  type FromWorker, type PhysicsSettings, type PhysicsState, type SharedView, type StateLayout, type ToWorker,
+  type FromWorker, type PhysicsSettings, type PhysicsState, type PolicyFiles, type SharedView, type StateLayout, type ToWorker,
 } from '../core/protocol';
 import { parseSkeletonText, type Skeleton } from '../core/skeleton';
 import { FileError, fetchOrFail } from '../core/errors';
@@ -33,12 +33,26 @@ export interface ModelFiles {
   /** name used in error messages, e.g. '/models/humanoid.xml' */
   xmlFile: string;
   skeleton: Skeleton;
+  /** the tracking policy (optional: without it the reactor is PD-tracked with the root assist) */
+  policy?: PolicyFiles;
 }
 
 /** A load failure (bad file, MuJoCo compile error): names the file and the reason. */
 export class PhysicsLoadError extends FileError {
   override readonly name = 'PhysicsLoadError';
 }
+
+/** policy.onnx / policy.json missing or unusable: the page runs PD + root assist instead. */
+export class PolicyLoadError extends FileError {
+  override readonly name = 'PolicyLoadError';
+}
+
+/** Where the tracking policy stands: loading, driving (or ready to), or why not. */
+export type PolicyStatus =
+  | { state: 'none' }
+  | { state: 'loading' }
+  | { state: 'ready'; training: Record<string, unknown> }
+  | { state: 'error'; file: string; reason: string };
 
 export interface PhysicsClientOptions extends ModelFiles {
   settings?: Partial<PhysicsSettings>;
@@ -64,6 +78,8 @@ export interface PhysicsEvents {
   restart: { reason: string; restarts: number; simTime: number };
   /** a worker failed to load (after a restart; the first load rejects create() instead) */
   error: PhysicsLoadError;
+  /** the tracking policy loaded, or could not be used (then the reactor is PD-tracked with the assist) */
+  policy: PolicyStatus;
 }
 
 type Listener<K extends keyof PhysicsEvents> = (e: PhysicsEvents[K]) => void;
@@ -81,6 +97,19 @@ export async function fetchModelFiles(base = '/models/'): Promise<ModelFiles> {
   return { xml, xmlFile, skeleton: parseSkeletonText(skelText, skelFile) };
 }
 
+/** Fetches policy.onnx + policy.json; throws PolicyLoadError naming the file (the worker checks the contents). */
+export async function fetchPolicyFiles(base = '/models/'): Promise<PolicyFiles> {
+  const sidecarFile = base + 'policy.json', modelFile = base + 'policy.onnx';
+  const [sj, mb] = await Promise.all([fetchOrFail(sidecarFile, PolicyLoadError), fetchOrFail(modelFile, PolicyLoadError)]);
+  let sidecar: unknown;
+  try {
+    sidecar = await sj.json();
+  } catch {
+    throw new PolicyLoadError(sidecarFile, 'not valid JSON');
+  }
+  return { model: new Uint8Array(await mb.arrayBuffer()), modelFile, sidecar, sidecarFile };
+}
+
 export class PhysicsClient {
   readonly skeleton: Skeleton;
   readonly layout: StateLayout;
@@ -89,6 +118,8 @@ export class PhysicsClient {
   /** MuJoCo timestep and substeps per control step, from the worker's 'ready' */
   timestep = 0;
   substeps = 0;
+  /** the tracking policy's state (every restarted worker loads it again) */
+  policy: PolicyStatus;
 
   private worker: WorkerLike | null = null;
   private spare: WorkerLike | null = null;
@@ -121,6 +152,7 @@ export class PhysicsClient {
     this.lastGood = createState(this.layout);
     this.scratch = new Float64Array(this.layout.length);
     this.settings = { ...DEFAULT_SETTINGS, ...opts.settings };
+    this.policy = opts.policy ? { state: 'loading' } : { state: 'none' };
   }
 
   /** Starts the worker; rejects with PhysicsLoadError if the model does not load. */
@@ -264,6 +296,10 @@ export class PhysicsClient {
           fail(new PhysicsLoadError(m.file, m.reason));
         } else if (m.type === 'reset') {
           this.emit('reset', { reason: m.reason, simTime: m.simTime, count: m.count });
+        } else if (m.type === 'policy') {
+          const was = this.policy.state;
+          this.policy = m.ok ? { state: 'ready', training: m.training } : { state: 'error', file: m.file, reason: m.reason };
+          if (this.policy.state !== was || !m.ok) this.emit('policy', this.policy);
         }
       });
       worker.addEventListener('error', (ev: ErrorEvent) => {
@@ -277,7 +313,7 @@ export class PhysicsClient {
       });
       const init: ToWorker = {
         type: 'init', xml: this.opts.xml, xmlFile: this.opts.xmlFile, skeleton: this.skeleton,
-        state: this.stateBuf, input: this.inputBuf, settings: this.settings, resume,
+        state: this.stateBuf, input: this.inputBuf, settings: this.settings, resume, policy: this.opts.policy,
       };
       worker.postMessage(init);
     });

@@ -1,7 +1,10 @@
 /**
- * Heads-up display: frame and physics timings, contacts, resets, the root-assist
- * setting, and the planner's figures (plan ms, plan age, DDIM steps, mode).
+ * Heads-up display: frame and physics timings, contacts, resets, the tracker
+ * (policy or PD + root assist) and the assist setting, and the planner's figures
+ * (plan ms, plan age, DDIM steps, mode).
  */
+
+import type { Tracker } from '../core/protocol';
 
 export interface HudFigures {
   fps: number;
@@ -13,6 +16,8 @@ export interface HudFigures {
   resets: number;
   restarts: number;
   mode: string;
+  /** what tracked the last control step, e.g. 'policy 0.4 ms', 'PD + assist' */
+  tracking: string;
 }
 
 export interface PlannerFigures {
@@ -34,8 +39,9 @@ export class Hud {
   readonly el = document.createElement('div');
   private readonly cells = new Map<string, HTMLElement>();
   readonly assist: HTMLInputElement;
+  readonly tracker: HTMLSelectElement;
 
-  constructor(parent: HTMLElement, assist: number, onAssist: (v: number) => void) {
+  constructor(parent: HTMLElement, assist: number, onAssist: (v: number) => void, tracker: Tracker, onTracker: (t: Tracker) => void) {
     this.el.className = 'hud';
     this.el.dataset.testid = 'hud';
     const section = (title: string) => {
@@ -63,6 +69,20 @@ export class Hud {
     row('simTime', 'sim time');
     row('contacts', 'contacts (actor / floor)');
     row('resets', 'resets / restarts');
+    row('tracker', 'tracking');
+    const pick = document.createElement('label');
+    pick.textContent = 'tracker ';
+    this.tracker = document.createElement('select');
+    this.tracker.setAttribute('aria-label', 'tracker');
+    for (const [v, text] of [['policy', 'policy (no assist)'], ['pd', 'PD + root assist']]) {
+      const o = document.createElement('option');
+      Object.assign(o, { value: v, textContent: text });
+      this.tracker.appendChild(o);
+    }
+    this.tracker.value = tracker;
+    this.tracker.addEventListener('change', () => onTracker(this.tracker.value as Tracker));
+    pick.appendChild(this.tracker);
+    this.el.appendChild(pick);
     const label = document.createElement('label');
     label.textContent = 'root assist ';
     const out = document.createElement('span');
@@ -93,6 +113,7 @@ export class Hud {
     set('simTime', `${f.simTime.toFixed(1)} s`);
     set('contacts', `${f.contactsReactorActor} / ${f.contactsReactorFloor}`);
     set('resets', `${f.resets} / ${f.restarts}`);
+    set('tracker', f.tracking);
   }
 
   /** Fills one of the planner slots. */

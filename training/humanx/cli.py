@@ -210,6 +210,17 @@ def cmd_train_policy(args: argparse.Namespace) -> None:
           f"policy.onnx + policy.json (copy them to public/models/ to ship)")
 
 
+def cmd_export_policy(args: argparse.Namespace) -> None:
+    from .data.clip import DataError
+    from .policy.train import export_run
+
+    try:
+        onnx_path, json_path = export_run(Path(args.run), Path(args.out))
+    except DataError as e:
+        raise UserError(str(e)) from None
+    print(f"wrote {onnx_path} and {json_path}")
+
+
 def cmd_eval_features(args: argparse.Namespace) -> None:
     import torch
 
@@ -288,6 +299,50 @@ def cmd_eval_ablations(args: argparse.Namespace) -> None:
     print(f"wrote {out / 'ablations.json'}, {out / 'ablations.md'}, {out / 'ablations.png'}")
 
 
+def _rel(path) -> str:
+    """A path as the docs print it: relative to the repository where it lies inside it."""
+    p = Path(path).resolve()
+    return str(p.relative_to(REPO_ROOT)) if p.is_relative_to(REPO_ROOT) else str(path)
+
+
+def cmd_eval_policy(args: argparse.Namespace) -> None:
+    from .data.clip import DataError
+    from .eval.metrics import EvalError
+    from .eval.suite import update_doc
+    from .policy.evaluate import OURS, PD, PHC, PolicyBudget, PolicyError, describe, evaluate_policies, markdown_table
+
+    if args.clips < 0 or args.iv_every < 1 or args.envs < 1 or args.assist < 0:
+        raise UserError("--clips must be >= 0, --iv-every and --envs >= 1, --assist >= 0")
+    xml = Path(args.models) / "humanoid.xml"
+    if not xml.is_file():
+        raise UserError(f"{xml}: no such file (run `humanx body` first)")
+    methods = {}
+    if not args.no_pd:
+        methods[PD] = None
+    if not args.no_phc:
+        methods[PHC] = Path(args.phc)
+    if not args.no_policy:
+        methods[OURS] = Path(args.policy)
+    if not methods:
+        raise UserError("every row is switched off (--no-pd, --no-phc, --no-policy)")
+    budget = PolicyBudget(clips=args.clips, assist=args.assist, iv_every=args.iv_every, envs=args.envs, seed=args.seed)
+    out = Path(args.out)
+    try:
+        res = evaluate_policies(Path(args.test), xml, methods, budget, out)
+    except (DataError, EvalError, PolicyError) as e:
+        raise UserError(str(e)) from None
+    cmd = (f"humanx eval-policy --test {_rel(args.test)} --clips {args.clips} --assist {args.assist:g} "
+           f"--iv-every {args.iv_every} --seed {args.seed}")
+    cmd += " --no-pd" if args.no_pd else ""
+    cmd += " --no-phc" if args.no_phc else f" --phc {_rel(args.phc)}"
+    cmd += " --no-policy" if args.no_policy else f" --policy {_rel(args.policy)}"
+    table = markdown_table(res["rows"])
+    if args.doc and update_doc(Path(args.doc), "policy-eval", describe(res, cmd) + table):
+        print(f"updated the table in {args.doc}")
+    print(table, end="")
+    print(f"wrote {out} in {res['meta']['seconds']:.0f} s")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="humanx", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -320,6 +375,10 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--curves", help="also write the curves PNG here (e.g. under docs/)")
     tp.add_argument("--no-progress", action="store_true", help="no progress bar")
     tp.set_defaults(func=cmd_train_policy)
+    ep = sub.add_parser("export-policy", help="export a policy run's checkpoint (finished or not) to policy.onnx + policy.json")
+    ep.add_argument("--run", default="runs/policy/cpu", help="run folder with checkpoint.pt and config.json")
+    ep.add_argument("--out", default=str(MODELS_DIR), help="where to write policy.onnx + policy.json")
+    ep.set_defaults(func=cmd_export_policy)
     t = sub.add_parser("export-text", help="export the int8 ONNX text encoder + tokenizer and prompts.json")
     t.add_argument("--out", default=str(MODELS_DIR))
     t.set_defaults(func=cmd_export_text)
@@ -380,6 +439,25 @@ def _add_eval_parsers(sub) -> None:
     a.add_argument("--doc", default="docs/results.md", help="also put the table between this file's "
                    "<!-- ablations:start/end --> markers ('' = don't)")
     a.set_defaults(func=cmd_eval_ablations)
+    ep = sub.add_parser("eval-policy", help="Tab. 8: the tracking policy on the test reactions (PD + assist, PHC, ours): "
+                       "IV, success, E_mpjpe / E_acc / E_vel -> JSON + the docs table")
+    ep.add_argument("--test", default="data/procedural/test.npz", help="test clip archive (with joint angles)")
+    ep.add_argument("--models", default=str(MODELS_DIR), help="folder with humanoid.xml and skeleton.json")
+    ep.add_argument("--clips", type=int, default=0, help="the first N test clips (default 0: all)")
+    ep.add_argument("--assist", type=float, default=1.0, help="root assist of the PD row (the page's default 1.0)")
+    ep.add_argument("--policy", default=str(MODELS_DIR / "policy.onnx"), help="the actor-aware policy (row 'Ours')")
+    ep.add_argument("--phc", default="runs/policy/cpu-phc/policy.onnx",
+                   help="a policy trained without the actor-aware terms (configs/cpu-phc.json; row 'PHC')")
+    ep.add_argument("--no-pd", action="store_true", help="leave the PD + assist row out")
+    ep.add_argument("--no-phc", action="store_true", help="leave the PHC row out")
+    ep.add_argument("--no-policy", action="store_true", help="leave the 'Ours' row out")
+    ep.add_argument("--iv-every", type=int, default=5, help="interpenetration volume on every k-th frame")
+    ep.add_argument("--envs", type=int, default=16, help="clips simulated side by side")
+    ep.add_argument("--seed", type=int, default=0, help="seed of IV's Monte Carlo points")
+    ep.add_argument("--out", default="docs/results/policy-eval.json", help="JSON: per-method aggregates + per-clip rows")
+    ep.add_argument("--doc", default="docs/results.md", help="also put the table between this file's "
+                   "<!-- policy-eval:start/end --> markers ('' = don't)")
+    ep.set_defaults(func=cmd_eval_policy)
 
 
 def _add_planner_parsers(sub) -> None:

@@ -78,9 +78,13 @@ def test_spec_names_the_missing_file(tmp_path):
         load_spec(tmp_path / "nope.xml")
 
 
-def test_actions_map_to_clipped_targets_around_the_standing_pose(spec):
-    assert np.allclose(spec.actions_to_ctrl(np.zeros(63)), spec.default_target)
-    big = spec.actions_to_ctrl(np.full(63, 100.0))
+def test_actions_are_clipped_residuals_on_the_given_base(spec):
+    base = np.clip(spec.default_target + 0.1, spec.ctrl_range[:, 0], spec.ctrl_range[:, 1])
+    assert np.allclose(spec.actions_to_ctrl(np.zeros(63), base), base)
+    one = spec.actions_to_ctrl(np.eye(63)[5], base)
+    assert one[5] == pytest.approx(min(base[5] + spec.action_scale, spec.ctrl_range[5, 1]))
+    assert np.allclose(np.delete(one, 5), np.delete(base, 5))
+    big = spec.actions_to_ctrl(np.full(63, 100.0), base)
     assert np.allclose(big, spec.ctrl_range[:, 1])
 
 

@@ -1,10 +1,13 @@
 """PPO (rsl-rl) + AMP on the batched env: a short standing-with-assist run must improve the policy.
 
-About 20 CPU seconds (40 iterations x 16 envs x 24 control steps). The score is
-the deterministic policy's mean reward on a fixed evaluation env (same resets)
-without r_amp, before vs after training, so neither exploration noise nor the
-changing discriminator decides the outcome. Seeds 0/1/2 gave +0.017/+0.055/+0.034
-on this machine (docs/policy/groundwork.md); the run is deterministic for a seed.
+Actions are residuals on the reference's PD targets, so the zero-initialised policy
+starts as the PD tracker, which already stands with the assist: nothing to learn.
+Here the policy starts with rsl-rl's default (random) output layer instead, i.e.
+random joint offsets of ~0.1 rad, and PPO has to learn to undo them. About 30 CPU
+seconds (40 iterations x 16 envs x 24 control steps). The score is the
+deterministic policy's mean reward on a fixed evaluation env (same resets) without
+r_amp, before vs after training, so neither exploration noise nor the changing
+discriminator decides the outcome; the run is deterministic for a seed.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from humanx.policy.ppo import PPOConfig, smoke
 
 def test_short_ppo_run_improves_standing_with_assist_and_exports(tmp_path):
     r = smoke(MODELS_DIR / "humanoid.xml", iterations=40, num_envs=16, seed=1, amp=True,
-              ppo=PPOConfig(learning_rate=1e-3, init_std=0.2), export_dir=tmp_path, log=lambda _: None)
+              ppo=PPOConfig(learning_rate=5e-5, init_std=0.1, zero_init_mean=False), export_dir=tmp_path, log=lambda _: None)
     assert all(math.isfinite(h["reward"]) and math.isfinite(h["amp_loss"]) for h in r["history"])
     assert r["eval_after"] > r["eval_before"] + 0.02, (r["eval_before"], r["eval_after"])
 

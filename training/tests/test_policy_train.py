@@ -56,7 +56,7 @@ def test_tiny_run_writes_the_run_folder_and_resumes(tmp_path):
     assert main(args) == 0
     rows = list(csv.DictReader(open(run / "log.csv")))
     assert [int(r["iteration"]) for r in rows] == [0, 1]
-    assert float(rows[0]["assist"]) == 1.0 and float(rows[0]["actor_noise"]) == 0.0
+    assert float(rows[0]["assist"]) == cfg["curriculum"]["assist_start"] > 0 and float(rows[0]["actor_noise"]) == 0.0
     assert torch.load(run / "checkpoint.pt", weights_only=False)["iter"] == 2
     for f in ("config.json", "curves.png", "policy.onnx", "policy.json"):
         assert (run / f).stat().st_size > 0, f

@@ -16,6 +16,7 @@ import {
   type PhysicsSettings, type StateLayout,
 } from '../../src/core/protocol';
 import type { Skeleton } from '../../src/core/skeleton';
+import { createPolicyInputs, type PolicyInputs, type PolicySpec } from './policy';
 
 /** A model that does not load: the file and MuJoCo's (or our consistency check's) reason. */
 export class ModelError extends Error {
@@ -62,6 +63,9 @@ export class Simulation {
   contactsReactorActor = 0;
   contactsReactorFloor = 0;
   lastMs = 0;
+  /** the last control step ran the policy's actions; the policy's ms in it (set by its caller) */
+  policyActive = false;
+  policyMs = 0;
 
   private readonly nH: number;
   private readonly rootQpos: number;
@@ -95,6 +99,12 @@ export class Simulation {
   private actorSet = false;
   /** pelvis ground position (MuJoCo x, y) and heading at the start of the last good control step */
   private readonly lastGround: Vec3 = [0, 0, 0];
+  /** with a policy attached: its inputs, kept current by beginStep, and a scratch MjData for the reference's FK */
+  private policy: { spec: PolicySpec; inputs: PolicyInputs; fk: MjData; frame: Float64Array; filled: number } | null = null;
+  /** per MuJoCo actuator id: the hinge (skeleton dof index) it drives */
+  private readonly actHinge: Int32Array;
+  /** the start of the control step begun by beginStep (performance.now()) */
+  private stepStart = 0;
 
   private constructor(
     private readonly mj: MainModule,
@@ -133,6 +143,8 @@ export class Simulation {
       this.hingeAct[k] = id(OBJ.mjOBJ_ACTUATOR.value, n, 'actuator');
     });
     if (m.nu !== this.nH) throw new ModelError(xmlFile, `${m.nu} actuators, ${s.file} has ${this.nH} hinges`);
+    this.actHinge = new Int32Array(m.nu);
+    this.hingeAct.forEach((a, k) => (this.actHinge[a] = k));
     this.reactorBody = Int32Array.from(s.bodyNames, (n) => id(OBJ.mjOBJ_BODY.value, n, 'body'));
     this.actorBody = Int32Array.from(s.actorBodyNames, (n) => id(OBJ.mjOBJ_BODY.value, n, 'actor body'));
     this.actorMocap = Int32Array.from(this.actorBody, (b, i) => {
@@ -198,6 +210,7 @@ export class Simulation {
 
   /** Frees the MuJoCo model and data. */
   delete(): void {
+    this.detachPolicy();
     this.data.delete();
     this.model.delete();
   }
@@ -243,9 +256,19 @@ export class Simulation {
     this.applyActor();
   }
 
-  /** Simulates one control step (substeps MuJoCo steps). */
+  /** Simulates one control step (substeps MuJoCo steps) with the PD tracker and the root assist. */
   step(): StepResult {
-    const t0 = performance.now();
+    const reset = this.beginStep();
+    return this.finishStep(null, reset);
+  }
+
+  /**
+   * First half of a control step: fault check, the reference target at its end and,
+   * with a policy attached, the policy's inputs (read them with policyInputs()).
+   * Returns the fault reset reason, if there was one.
+   */
+  beginStep(): string | undefined {
+    this.stepStart = performance.now();
     let reset: string | undefined;
     const d = this.data, q = this.rootQpos;
     const bad = this.fault();
@@ -256,10 +279,30 @@ export class Simulation {
       this.lastGround[2] = this.heading();
     }
     this.updateTarget();
-    for (let k = 0; k < this.nH; k++) d.ctrl[this.hingeAct[k]] = this.target[7 + k];
+    if (this.policy) this.updatePolicyInputs();
+    return reset;
+  }
+
+  /**
+   * Second half: PD targets and the substeps. `actions` (one per MuJoCo actuator, from
+   * the policy) are residuals on the reference's targets, and then the root assist is off:
+   * the policy was trained to stand without it. null: plain PD tracking with the assist.
+   */
+  finishStep(actions: ArrayLike<number> | null, reset?: string): StepResult {
+    const d = this.data;
+    if (actions && this.policy) {
+      const sp = this.policy.spec;
+      for (let a = 0; a < this.model.nu; a++) {
+        const u = this.target[7 + this.actHinge[a]] + sp.actionScale * actions[a];
+        d.ctrl[a] = Math.min(sp.ctrlHigh[a], Math.max(sp.ctrlLow[a], Number.isFinite(u) ? u : this.target[7 + this.actHinge[a]]));
+      }
+    } else for (let k = 0; k < this.nH; k++) d.ctrl[this.hingeAct[k]] = this.target[7 + k];
+    const assist = !(actions && this.policy);
+    this.policyActive = !assist;
+    if (assist) this.policyMs = 0;
     let force = 0, torque = 0;
     for (let i = 0; i < this.substeps; i++) {
-      [force, torque] = this.applyAssist();
+      [force, torque] = assist ? this.applyAssist() : this.clearAssist();
       const before = d.time;
       this.mj.mj_step(this.model, d);
       // MuJoCo resets the data itself (and rewinds d.time) when it meets a bad state.
@@ -274,10 +317,85 @@ export class Simulation {
     this.simTime += this.controlDt;
     this.controlStep++;
     this.countContacts();
-    this.lastMs = performance.now() - t0;
+    this.lastMs = performance.now() - this.stepStart;
     return { ms: this.lastMs, reset };
   }
 
+  /* ------------------------------------------------------------ policy */
+
+  /** Lets a tracking policy drive finishStep; its inputs are kept from the next beginStep on. */
+  attachPolicy(spec: PolicySpec): void {
+    this.detachPolicy();
+    if (spec.nJoints !== this.skeleton.nJoints || spec.ctrlLow.length !== this.model.nu)
+      throw new Error('policy spec does not fit this model');
+    const fk = new this.mj.MjData(this.model);
+    this.policy = { spec, inputs: createPolicyInputs(spec), fk, frame: new Float64Array(this.refSize), filled: 0 };
+  }
+
+  detachPolicy(): void {
+    this.policy?.fk.delete();
+    this.policy = null;
+  }
+
+  /** The attached policy's inputs for the step begun (null without a policy, or before enough history). */
+  policyInputs(): PolicyInputs | null {
+    return this.policy ? this.policy.inputs : null;
+  }
+
+  /**
+   * Own state from MuJoCo (as obs.py's env gathers it), reference joints t+1..t+K through the
+   * scratch data's kinematics (as reference.py computes them), and the actor's history.
+   */
+  private updatePolicyInputs(): void {
+    const P = this.policy!, x = P.inputs, sp = P.spec, d = this.data, J = sp.nJoints;
+    const xpos = d.xpos, xmat = d.xmat, cvel = d.cvel, com = d.subtree_com, pc = 3 * this.pelvis;
+    for (let j = 0; j < J; j++) {
+      const b = this.reactorBody[j];
+      for (let i = 0; i < 3; i++) x.pos[3 * j + i] = xpos[3 * b + i];
+      for (let i = 0; i < 9; i++) x.rot[9 * j + i] = xmat[9 * b + i];
+      // cvel is (angular, linear) at the tree's centre of mass: move the linear part to the body origin
+      const wx = cvel[6 * b], wy = cvel[6 * b + 1], wz = cvel[6 * b + 2];
+      const rx = xpos[3 * b] - com[pc], ry = xpos[3 * b + 1] - com[pc + 1], rz = xpos[3 * b + 2] - com[pc + 2];
+      x.angvel[3 * j] = wx;
+      x.angvel[3 * j + 1] = wy;
+      x.angvel[3 * j + 2] = wz;
+      x.vel[3 * j] = cvel[6 * b + 3] + (wy * rz - wz * ry);
+      x.vel[3 * j + 1] = cvel[6 * b + 4] + (wz * rx - wx * rz);
+      x.vel[3 * j + 2] = cvel[6 * b + 5] + (wx * ry - wy * rx);
+    }
+    const fk = P.fk, f = P.frame, q = this.rootQpos;
+    for (let k = 1; k <= sp.refFrames; k++) {
+      if (!this.sampleReference(this.simTime + k * this.controlDt, f, true)) {
+        // idle: standing in the default pose where the reactor is, facing where it faces
+        const h = this.heading();
+        fk.qpos[q] = d.qpos[q];
+        fk.qpos[q + 1] = d.qpos[q + 1];
+        fk.qpos[q + 2] = this.standHeight;
+        fk.qpos[q + 3] = Math.cos(h / 2);
+        fk.qpos[q + 4] = 0;
+        fk.qpos[q + 5] = 0;
+        fk.qpos[q + 6] = Math.sin(h / 2);
+        for (let i = 0; i < this.nH; i++) fk.qpos[this.hingeQpos[i]] = this.skeleton.defaultPose[i];
+      } else {
+        toMujoco(f, 0, fk.qpos, q);
+        quatToMujoco(f, 3, fk.qpos, q + 3);
+        for (let i = 0; i < this.nH; i++) fk.qpos[this.hingeQpos[i]] = f[7 + i];
+      }
+      this.mj.mj_kinematics(this.model, fk);
+      const fx = fk.xpos, o = (k - 1) * J * 3;
+      for (let j = 0; j < J; j++) for (let i = 0; i < 3; i++) x.refFuture[o + 3 * j + i] = fx[3 * this.reactorBody[j] + i];
+    }
+    // y_real: the actor's key joints now, appended to the window (the first step fills it).
+    // The plan's actor part does not reach the physics yet, so ŷ = y_real (w = 0 in Eq. 11).
+    const key = sp.keyJoints, nk = key.length, T = sp.actorWindow, row = 3 * nk;
+    const real = x.actorReal;
+    real.copyWithin(0, row);
+    const last = (T - 1) * row;
+    for (let i = 0; i < nk; i++) toMujoco(this.actor, POSE * key[i], real, last + 3 * i);
+    if (P.filled === 0) for (let t = 0; t < T - 1; t++) real.copyWithin(t * row, last, last + row);
+    P.filled = Math.min(T, P.filled + 1);
+    x.actorPlan.set(real);
+  }
   /** Resets the reactor standing where it is; reason is reported as given. */
   reset(reason = 'request'): string {
     const d = this.data, q = this.rootQpos;
@@ -310,6 +428,8 @@ export class Simulation {
     out[sc + SCALAR.CONTROL_STEP] = this.controlStep;
     out[sc + SCALAR.QUEUED_FRAMES] = this.queuedFrames();
     out[sc + SCALAR.PAUSED] = paused ? 1 : 0;
+    out[sc + SCALAR.TRACKER] = this.policyActive ? 1 : 0;
+    out[sc + SCALAR.POLICY_MS] = this.policyMs;
     const xpos = d.xpos, xquat = d.xquat;
     for (let i = 0; i < L.nBodies; i++) {
       const r = this.reactorBody[i], a = this.actorBody[i];
@@ -359,6 +479,24 @@ export class Simulation {
     this.lastGround[0] = d.qpos[q];
     this.lastGround[1] = d.qpos[q + 1];
     this.lastGround[2] = this.heading();
+  }
+
+  /** MuJoCo's actuator names in actuator order (what policy.json must list). */
+  actuatorNames(): string[] {
+    return Array.from({ length: this.model.nu }, (_, a) => this.mj.mj_id2name(this.model, this.mj.mjtObj.mjOBJ_ACTUATOR.value, a));
+  }
+
+  /** MuJoCo qpos address of each skeleton hinge (skeleton dof order). */
+  hingeQposAddresses(): Int32Array {
+    return this.hingeQpos.slice();
+  }
+
+  /** Test hook: the whole model's qpos and qvel in MuJoCo order (e.g. a Python env state), then mj_forward. */
+  loadMujocoState(qpos: ArrayLike<number>, qvel: ArrayLike<number>): void {
+    const d = this.data;
+    for (let i = 0; i < this.model.nq; i++) d.qpos[i] = qpos[i];
+    for (let i = 0; i < this.model.nv; i++) d.qvel[i] = qvel[i];
+    this.mj.mj_forward(this.model, d);
   }
 
   /** Y-up position of a reactor body (skeleton body index), for tests and benchmarks. */
@@ -446,23 +584,39 @@ export class Simulation {
     return '';
   }
 
+  /**
+   * The queued reference at sim time t, interpolated (root nlerp), into out; false when
+   * t is outside the queue. clamp: past the last frame, hold the last frame instead.
+   */
+  private sampleReference(t: number, out: Float64Array, clamp = false): boolean {
+    const n = this.ref.length / this.refSize, sz = this.refSize;
+    let u = (t - this.refT0) * this.skeleton.fps;
+    if (n === 0 || u < -1e-9) return false;
+    if (u > n - 1 + 1e-9) {
+      if (!clamp) return false;
+      u = n - 1;
+    }
+    const i = Math.min(n - 2, Math.floor(u + 1e-9));
+    if (i < 0) {
+      out.set(this.ref.subarray(0, sz));
+      return true;
+    }
+    const w = Math.min(1, Math.max(0, u - i)), a = i * sz, b = a + sz, r = this.ref;
+    for (let k = 0; k < sz; k++) out[k] = (1 - w) * r[a + k] + w * r[b + k];
+    // nlerp on the shorter arc
+    const dot = r[a + 3] * r[b + 3] + r[a + 4] * r[b + 4] + r[a + 5] * r[b + 5] + r[a + 6] * r[b + 6];
+    if (dot < 0) for (let k = 3; k < 7; k++) out[k] = (1 - w) * r[a + k] - w * r[b + k];
+    const nq = Math.hypot(out[3], out[4], out[5], out[6]) || 1;
+    for (let k = 3; k < 7; k++) out[k] /= nq;
+    return true;
+  }
+
   /** Reference at the end of this control step (interpolated), or the standing idle reference. */
   private updateTarget(): void {
     const fps = this.skeleton.fps, n = this.ref.length / this.refSize, T = this.target, sz = this.refSize;
-    const u = (this.simTime + this.controlDt - this.refT0) * fps;
-    this.hasReference = n > 0 && u >= -1e-9 && u <= n - 1 + 1e-9;
+    const t = this.simTime + this.controlDt, u = (t - this.refT0) * fps;
+    this.hasReference = this.sampleReference(t, T);
     if (this.hasReference) {
-      const i = Math.min(n - 2, Math.floor(u + 1e-9));
-      if (i < 0) T.set(this.ref.subarray(0, sz));
-      else {
-        const w = Math.min(1, Math.max(0, u - i)), a = i * sz, b = a + sz;
-        for (let k = 0; k < sz; k++) T[k] = (1 - w) * this.ref[a + k] + w * this.ref[b + k];
-        // nlerp on the shorter arc
-        const dot = this.ref[a + 3] * this.ref[b + 3] + this.ref[a + 4] * this.ref[b + 4] + this.ref[a + 5] * this.ref[b + 5] + this.ref[a + 6] * this.ref[b + 6];
-        if (dot < 0) for (let k = 3; k < 7; k++) T[k] = (1 - w) * this.ref[a + k] - w * this.ref[b + k];
-        const nq = Math.hypot(T[3], T[4], T[5], T[6]) || 1;
-        for (let k = 3; k < 7; k++) T[k] /= nq;
-      }
       // Drop frames that are behind us for good.
       const behind = Math.max(0, Math.floor(u) - 1);
       if (behind > 0) {
@@ -475,15 +629,19 @@ export class Simulation {
     }
   }
 
+  /** Zeroes the pelvis' applied wrench (the policy runs without the assist). */
+  private clearAssist(): [number, number] {
+    const xf = this.data.xfrc_applied, b = 6 * this.pelvis;
+    for (let i = 0; i < 6; i++) xf[b + i] = 0;
+    return [0, 0];
+  }
+
   /** Sets xfrc_applied on the pelvis from the spring–damper; returns |force|, |torque| applied. */
   private applyAssist(): [number, number] {
     const d = this.data, m = this.settings, q = this.rootQpos, v = this.rootDof, b = 6 * this.pelvis;
     const xf = d.xfrc_applied;
     const k = Math.min(1, Math.max(0, m.assist));
-    if (k === 0) {
-      for (let i = 0; i < 6; i++) xf[b + i] = 0;
-      return [0, 0];
-    }
+    if (k === 0) return this.clearAssist();
     const qp = d.qpos, qv = d.qvel;
     // Position target (MuJoCo frame) and target heading.
     const tgt: Vec3 = [0, 0, 0];

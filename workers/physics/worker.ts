@@ -10,6 +10,7 @@ import {
   DEFAULT_SETTINGS, HEADER, POSE, PROTOCOL_VERSION, layoutForSkeleton, seqRead, seqWrite, sharedView,
   type FromWorker, type PhysicsSettings, type SharedView, type StateLayout, type ToWorker,
 } from '../../src/core/protocol';
+import { Policy, PolicyError, buildObservation, parsePolicySpec } from './policy';
 import { ModelError, Simulation } from './simulation';
 
 /** At most this many control steps per tick: a slow machine runs slower than real time instead of spiralling. */
@@ -32,6 +33,9 @@ let actorSeq = -1;
 let settings: PhysicsSettings = { ...DEFAULT_SETTINGS };
 let budget = 0;
 let lastTick = 0;
+/** the tracking policy once loaded, and its observation buffer */
+let policy: Policy | null = null;
+let obs: Float32Array = new Float32Array(0);
 
 function publish(): void {
   const s = sim!;
@@ -51,30 +55,78 @@ function reportReset(reason: string): void {
   post({ type: 'reset', reason, simTime: s.simTime, count: s.resetCount });
 }
 
-function tick(): void {
+/** One control step: the policy's actions when it drives (settings.tracker), else PD + assist. */
+async function controlStep(s: Simulation): Promise<void> {
+  readActor();
+  const reset = s.beginStep();
+  let actions: Float32Array | null = null;
+  if (policy && settings.tracker === 'policy') {
+    const t0 = performance.now();
+    try {
+      buildObservation(policy.spec, s.policyInputs()!, obs);
+      actions = await policy.act(obs);
+    } catch (e) {
+      dropPolicy(new PolicyError(policy.spec.file, `stopped working (${(e as Error).message ?? e})`));
+    }
+    s.policyMs = performance.now() - t0;
+  }
+  const r = s.finishStep(actions, reset ?? undefined);
+  publish();
+  if (r.reset) reportReset(r.reset);
+}
+
+/** tick() on the event loop; a throw inside becomes the worker's error event (the client restarts it). */
+function loop(): void {
+  tick().catch((e) => setTimeout(() => {
+    throw e;
+  }));
+}
+
+async function tick(): Promise<void> {
   const s = sim!;
   Atomics.add(stateView.header, HEADER.HEARTBEAT, 1);
   const now = performance.now();
   if (settings.paused) {
     lastTick = now;
     budget = 0;
-    setTimeout(tick, IDLE_TICK_MS);
+    setTimeout(loop, IDLE_TICK_MS);
     return;
   }
   budget += ((now - lastTick) / 1000) * settings.timeScale;
   lastTick = now;
   let n = 0;
   while (budget >= s.controlDt && n < MAX_CATCH_UP) {
-    readActor();
-    const r = s.step();
-    publish();
-    if (r.reset) reportReset(r.reset);
+    await controlStep(s);
     budget -= s.controlDt;
     n++;
   }
   if (n === MAX_CATCH_UP) budget = Math.min(budget, s.controlDt);
   const wait = ((s.controlDt - budget) / Math.max(settings.timeScale, 1e-3)) * 1000;
-  setTimeout(tick, Math.max(0, Math.min(IDLE_TICK_MS, wait)));
+  setTimeout(loop, Math.max(0, Math.min(IDLE_TICK_MS, wait)));
+}
+
+/** Loads the policy beside the running PD tracker; the reactor switches over when it is ready. */
+async function loadPolicy(files: NonNullable<Extract<ToWorker, { type: 'init' }>['policy']>, s: Simulation): Promise<void> {
+  try {
+    const spec = parsePolicySpec(files.sidecar, files.sidecarFile, s.skeleton, s.actuatorNames(), s.skeleton.fps);
+    const p = await Policy.load(files.model, files.modelFile, spec);
+    s.attachPolicy(spec);
+    obs = new Float32Array(spec.obsSize);
+    policy = p;
+    post({ type: 'policy', ok: true, training: spec.training });
+  } catch (e) {
+    const err = e instanceof PolicyError ? e : new PolicyError(files.modelFile, (e as Error).message ?? String(e));
+    post({ type: 'policy', ok: false, file: err.file, reason: err.problem });
+  }
+}
+
+/** A policy that failed mid-run: PD + assist from now on, and the page is told. */
+function dropPolicy(e: PolicyError): void {
+  const p = policy;
+  policy = null;
+  sim?.detachPolicy();
+  void p?.release().catch(() => {});
+  post({ type: 'policy', ok: false, file: e.file, reason: e.problem });
 }
 
 async function init(m: Extract<ToWorker, { type: 'init' }>): Promise<void> {
@@ -114,7 +166,8 @@ function start(m: Extract<ToWorker, { type: 'init' }>, s: Simulation): void {
   publish();
   post({ type: 'ready', protocol: PROTOCOL_VERSION, timestep: s.timestep, substeps: s.substeps, fps: m.skeleton.fps });
   lastTick = performance.now();
-  tick();
+  loop();
+  if (m.policy) void loadPolicy(m.policy, s);
 }
 
 scope.addEventListener('message', (ev: MessageEvent<ToWorker>) => {

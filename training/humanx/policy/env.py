@@ -45,6 +45,11 @@ class EnvConfig:
     mismatch_prob: float = 0.1  # share of episodes whose y_real comes from another clip
     fall_head_frac: float = 0.6  # fall: head below this fraction of body height
     max_root_dist: float = 0.5  # m, pelvis to reference pelvis (not checked in mismatch episodes)
+    # False: w = 0 always, i.e. plain PHC imitation (Tab. 8's "PHC" row: no actor-aware terms).
+    actor_aware: bool = True
+    # False (evaluation): a done env is not reset; it holds its clip's last frame (or lies where it fell), and the
+    # caller reads the outcome. Training keeps True.
+    auto_reset: bool = True
     seed: int = 0
 
 
@@ -68,6 +73,7 @@ class TrackingEnv:
         self.pelvis = self.body_ids[0]
         self.head = spec.joint_names.index("head")
         self.key = np.array([spec.joint_names.index(n) for n in spec.actor_key_joints])
+        self.act_qpos = m.jnt_qposadr[m.actuator_trnid[:, 0]]  # qpos address of each actuator's hinge
         self.default_ground = self._default_ground()
 
         n, a = cfg.num_envs, spec.actor_window
@@ -106,7 +112,7 @@ class TrackingEnv:
     def _default_ground(self) -> np.ndarray:
         """x̄: the standing pose's joints relative to the pelvis ground point, heading frame."""
         d = mujoco.MjData(self.model)
-        d.qpos[self.model.jnt_qposadr[self.model.actuator_trnid[:, 0]]] = self.spec.default_target
+        d.qpos[self.act_qpos] = self.spec.default_target
         mujoco.mj_kinematics(self.model, d)
         pos, rot = d.xpos[self.body_ids][None], d.xmat[self.body_ids].reshape(1, -1, 3, 3)
         return self._ground_local(pos, rot)[0]
@@ -138,7 +144,7 @@ class TrackingEnv:
             self.datas[i].mocap_quat[self.placer.mocap_ids] = mquat[k]
 
     def reset(self, env: np.ndarray) -> None:
-        refs, cfg, a = self.refs, self.cfg, self.spec.actor_window
+        refs, cfg = self.refs, self.cfg
         if len(env) == 0:
             return
         self.clip[env] = self.rng.integers(0, refs.clips, len(env))
@@ -152,6 +158,23 @@ class TrackingEnv:
             other = np.where(other == self.clip[env], (other + 1) % refs.clips, other)
         frames = refs.starts[other] + (self.rng.random(len(env)) * refs.lengths[other]).astype(int)
         self.mismatch[env] = np.where(mm, frames, -1)
+        self._begin(env)
+
+    def start_at(self, clips: np.ndarray) -> None:
+        """Evaluation: env i restarts at the first frame of clip clips[i], y_real from that clip (no mismatch)."""
+        clips = np.asarray(clips, dtype=int)
+        if clips.shape != (self.cfg.num_envs,) or clips.min() < 0 or clips.max() >= self.refs.clips:
+            raise ValueError(f"start_at: need one clip index in [0, {self.refs.clips}) per env ({self.cfg.num_envs})")
+        env = np.arange(self.cfg.num_envs)
+        self.clip[env] = clips
+        self.frame[env] = self.start[env] = self.refs.starts[clips]
+        self.steps[env] = 0
+        self.mismatch[env] = -1
+        self._begin(env)
+
+    def _begin(self, env: np.ndarray) -> None:
+        """Put envs at their chosen clip/frame: the reference state, y_real history, features."""
+        refs, a = self.refs, self.spec.actor_window
         for k in range(a):
             self.real_hist[env, k] = self._real_actor(env, self._clip_frame(env, k - a + 1))
         for k, i in enumerate(env):
@@ -190,8 +213,8 @@ class TrackingEnv:
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Returns obs, reward, terminated, timed_out, reward terms; done envs are already reset."""
         n, env, spec = self.cfg.num_envs, np.arange(self.cfg.num_envs), self.spec
-        ctrl = spec.actions_to_ctrl(actions)
         nxt = self._clip_frame(env, 1)
+        ctrl = spec.actions_to_ctrl(actions, self.refs.qpos[nxt][:, self.act_qpos])
         real = self._real_actor(env, nxt)
         self.real_hist = np.concatenate([self.real_hist[:, 1:], real[:, None]], 1)
         self._set_actor(env, real)
@@ -218,7 +241,7 @@ class TrackingEnv:
         r_default = R.default_pose(self._ground_local(st["pos"], st["rot"]), self.default_ground)
         r_root = R.root_proximity(st["pos"][:, 0], real[:, 0])
         past = np.stack([self._clip_frame(env, o) for o in range(-spec.actor_window + 1, 1)], 1)
-        w = R.actor_weight(refs.actor[past], self.real_hist)
+        w = R.actor_weight(refs.actor[past], self.real_hist) if self.cfg.actor_aware else np.zeros(n)
         reward = np.where(finite, R.total(w, r_g, r_amp, r_energy, r_default, r_root), 0.0)
 
         fell = st["pos"][:, self.head, 2] < self.cfg.fall_head_frac * spec.height
@@ -231,7 +254,8 @@ class TrackingEnv:
             "r_default": float(r_default.mean()), "r_root": float(r_root.mean()), "w": float(w.mean()),
             "reward": float(reward.mean()), "terminated": float(terminated.mean()),
         }
-        self.reset(np.flatnonzero(terminated | timed_out))
+        if self.cfg.auto_reset:
+            self.reset(np.flatnonzero(terminated | timed_out))
         return self.observe(), reward.astype(np.float32), terminated, timed_out, self.last_terms
 
     def drain_transitions(self) -> np.ndarray:

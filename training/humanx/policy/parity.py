@@ -89,7 +89,7 @@ def simulate(model: mujoco.MjModel, spec: PolicySpec, state: dict, actions: np.n
     out = {"qpos": np.empty((n, model.nq)), "ncon": np.empty(n, dtype=int), "actor_contact": np.zeros(n, dtype=int)}
     for t, a in enumerate(actions):
         d.mocap_pos[:], d.mocap_quat[:] = state["mocap_pos"][t + 1], state["mocap_quat"][t + 1]
-        d.ctrl[:] = spec.actions_to_ctrl(a)
+        d.ctrl[:] = spec.actions_to_ctrl(a, spec.default_target)
         for _ in range(spec.substeps):
             mujoco.mj_step(model, d)
             b1, b2 = model.geom_bodyid[d.contact.geom1], model.geom_bodyid[d.contact.geom2]

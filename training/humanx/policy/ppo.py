@@ -64,6 +64,15 @@ class PPOConfig:
     lam: float = 0.95
     entropy_coef: float = 0.0
     desired_kl: float = 0.01
+    # "fixed" keeps learning_rate; "adaptive" is rsl-rl's KL-driven one. Measured here: the first
+    # iterations' KL (~0.045) sits above 2 x desired_kl even at tiny steps, so "adaptive" drives the
+    # rate to its 1e-5 floor at once and the policy stops learning.
+    schedule: str = "fixed"
+    # Actions are residuals on the reference's PD targets (spec.py): a zero mean action at the
+    # start makes the first policy the PD tracker. With rsl-rl's default init the first means
+    # are random offsets of ~0.1 rad on every joint, which PPO then spends its budget undoing.
+    zero_init_mean: bool = True
+    obs_normalization: bool = True
     amp: bool = True
     amp_epochs: int = 2
     seed: int = 0
@@ -78,10 +87,10 @@ class PPOConfig:
                 "class_name": "MLPModel",
                 "hidden_dims": list(self.hidden),
                 "activation": "elu",
-                "obs_normalization": True,
+                "obs_normalization": self.obs_normalization,
                 "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std},
             },
-            "critic": {"class_name": "MLPModel", "hidden_dims": list(self.hidden), "activation": "elu", "obs_normalization": True},
+            "critic": {"class_name": "MLPModel", "hidden_dims": list(self.hidden), "activation": "elu", "obs_normalization": self.obs_normalization},
             "algorithm": {
                 "class_name": "PPO",
                 "learning_rate": self.learning_rate,
@@ -91,7 +100,7 @@ class PPOConfig:
                 "lam": self.lam,
                 "entropy_coef": self.entropy_coef,
                 "desired_kl": self.desired_kl,
-                "schedule": "adaptive",
+                "schedule": self.schedule,
             },
         }
 
@@ -106,6 +115,10 @@ class Trainer:
         env.amp_reward = self.amp.reward if self.amp else None
         self.vec = RslVecEnv(env)
         self.runner = OnPolicyRunner(self.vec, cfg.runner_cfg(), log_dir=None, device=cfg.device)
+        if cfg.zero_init_mean:
+            last = [m for m in self.runner.alg.actor.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+            torch.nn.init.zeros_(last.weight)
+            torch.nn.init.zeros_(last.bias)
         self.rng = np.random.default_rng(cfg.seed)
         self.history: list[dict] = []
 
@@ -141,7 +154,7 @@ def evaluate(trainer: Trainer, env: TrackingEnv, steps: int) -> float:
 
 def smoke(
     xml_path, iterations: int = 30, num_envs: int = 16, seed: int = 0, amp: bool = True, motion: float = 0.0,
-    eval_steps: int = 60, ppo: PPOConfig | None = None, export_dir=None, clips=None, log=print,
+    eval_steps: int = 60, ppo: PPOConfig | None = None, export_dir=None, clips=None, log=print, assist: float = 1.0,
 ) -> dict:
     """Standing with root assist on synthetic references: the reliable first task of the curriculum.
 
@@ -155,12 +168,12 @@ def smoke(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small nets: a second intra-op thread only spins on a shared box
     try:
-        return _smoke(xml_path, iterations, num_envs, seed, amp, motion, eval_steps, ppo, export_dir, clips, log)
+        return _smoke(xml_path, iterations, num_envs, seed, amp, motion, eval_steps, ppo, export_dir, clips, log, assist)
     finally:
         torch.set_num_threads(threads)
 
 
-def _smoke(xml_path, iterations, num_envs, seed, amp, motion, eval_steps, ppo, export_dir, clips, log) -> dict:
+def _smoke(xml_path, iterations, num_envs, seed, amp, motion, eval_steps, ppo, export_dir, clips, log, assist) -> dict:
     import mujoco
 
     from .reference import build_reference_set, synthetic_clips
@@ -171,7 +184,7 @@ def _smoke(xml_path, iterations, num_envs, seed, amp, motion, eval_steps, ppo, e
     refs = build_reference_set(model, spec, clips or synthetic_clips(4, 150, seed=seed, motion=motion))
 
     def make(s: int) -> TrackingEnv:
-        return TrackingEnv(spec, refs, EnvConfig(num_envs=num_envs, mismatch_prob=0.0, seed=s))
+        return TrackingEnv(spec, refs, EnvConfig(num_envs=num_envs, mismatch_prob=0.0, assist=assist, seed=s))
 
     ppo = ppo or PPOConfig(learning_rate=1e-3)
     ppo.amp, ppo.seed = amp, seed

@@ -10,8 +10,12 @@ Conventions (MuJoCo Z-up, the policy's frame):
 - the *heading frame* is the world rotated by the reactor pelvis' yaw, with its
   origin at the pelvis; "local" vectors are expressed in it, so the observation
   does not change when the whole scene turns about the vertical or moves;
-- action a (one number per actuator) is a PD target offset from the standing pose:
-  ctrl = clip(default_target + action_scale * a, ctrl_range).
+- action a (one number per actuator) is a PD target offset from the reference's own
+  joint angles at the next frame (the target the plain PD tracker would use; the
+  standing pose when there is no reference): ctrl = clip(base + action_scale * a,
+  ctrl_range). A zero action is the PD tracker, so the policy learns corrections
+  (balance, contact) instead of the whole motion: on a 2-core CPU that is the
+  difference between a few hours and days of PPO.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import mujoco
 import numpy as np
 
 SPEC_VERSION = 1
-ACTION_SCALE = 0.5  # rad per unit action; ~0.5 rad reaches every standing-range target within |a| <= 3
+ACTION_SCALE = 0.5  # rad per unit action (a residual on the reference's targets)
 REF_FRAMES = 3  # future reactor reference frames x̂ observed (t+1 .. t+K)
 ACTOR_WINDOW = 4  # recent frames of ŷ and y_real observed; also T of Eq. 11
 
@@ -60,8 +64,9 @@ class PolicySpec:
         """Size of the reactor's own-state block (the first entries; also the AMP state)."""
         return self.slices["body_angvel"].stop
 
-    def actions_to_ctrl(self, actions: np.ndarray) -> np.ndarray:
-        ctrl = self.default_target + self.action_scale * np.asarray(actions, dtype=np.float64)
+    def actions_to_ctrl(self, actions: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """PD targets from actions (..., nu) around `base` (..., nu): the reference's next joint angles."""
+        ctrl = base + self.action_scale * np.asarray(actions, dtype=np.float64)
         return np.clip(ctrl, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
 
 
@@ -157,7 +162,9 @@ def spec_to_json(spec: PolicySpec) -> dict:
         "substeps": spec.substeps,
         "frame": "MuJoCo Z-up; local = pelvis heading frame (yaw only), origin at the pelvis",
         "action": {
-            "meaning": "ctrl = clip(default_target + scale * action, ctrl_range), position-actuator targets (rad)",
+            "meaning": "ctrl = clip(base + scale * action, ctrl_range), position-actuator targets (rad); base = the "
+                       "reference's joint angles at the next control step (the PD tracker's target), default_target "
+                       "when there is no reference",
             "scale": spec.action_scale,
             "actuators": list(spec.actuator_names),
             "default_target": spec.default_target.tolist(),

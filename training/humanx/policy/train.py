@@ -270,6 +270,31 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     return out
 
 
+def export_run(run: Path, out: Path) -> tuple[Path, Path]:
+    """policy.onnx + policy.json from a run folder's checkpoint (finished or not) into `out`."""
+    run = Path(run)
+    ckpt = run / "checkpoint.pt"
+    if not ckpt.exists():
+        raise DataError(f"{ckpt}: no checkpoint")
+    cfg = PolicyTrainConfig.load(run / "config.json")
+    spec = load_spec(Path(cfg.models or MODELS_DIR) / "humanoid.xml")
+    clips = load_reference_clips(cfg)[:1]  # the networks' shapes need an env; its clips do not matter
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, clips)
+    trainer = Trainer(TrackingEnv(spec, refs, EnvConfig(num_envs=1)), cfg.ppo_config())
+    infos = trainer.runner.load(str(ckpt), map_location=trainer.cfg.device)
+    rows = list(csv.DictReader(open(run / "log.csv"))) if (run / "log.csv").exists() else []
+    last = rows[-1] if rows else {}
+    record = {
+        "task": "tracking of procedural reference clips (SYNTHETIC data), AMP on, assist curriculum",
+        "actor_aware": cfg.env.get("actor_aware", True), "data": cfg.data, "run": str(run),
+        "iterations": trainer.runner.current_learning_iteration, "of_iterations": cfg.iterations,
+        "samples": int(last.get("samples", 0)), "seed": cfg.seed,
+        "final_assist": float(infos["schedule"]["level"]),
+        "final_success_rate": float(last.get("success_rate", "nan")), "config": asdict(cfg),
+    }
+    return export_policy(trainer.runner, spec, out, record)
+
+
 def plot_curves(log_path: Path, png: Path) -> None:
     import matplotlib
 

@@ -628,6 +628,21 @@ def free(sc: Scene) -> None:
     a.look_at(pa_head + np.einsum("tij,j->ti", a.root_rot, np.array([0.0, -0.2, 2.0])), np.full(T, 0.5))
 
 
+def idle(sc: Scene) -> None:
+    """Nobody does anything: both stand in place (sway and breathing only), now and then looking at each other.
+
+    The planner sees its own stillness answered with stillness; without such clips a
+    still actor is out of distribution and the reactor drifts.
+    """
+    rng, a, r = sc.rng, sc.actor, sc.reactor
+    T = sc.T
+    a.prepare(), r.prepare()
+    sc.end = T
+    for p, q in ((r, a), (a, r)):
+        w = 0.3 + 0.6 * (np.sin(2 * np.pi * np.arange(T) / (rng.uniform(3, 7) * FPS) + rng.uniform(0, 6.3)) > 0)
+        p.look_at(_head(q), gaussian_filter1d(w, 6.0))
+
+
 # kind -> (script, start distance range in metres)
 SCRIPTS = {
     "wave": (wave, (1.8, 3.0)),
@@ -643,4 +658,5 @@ SCRIPTS = {
     "point": (point, (1.2, 2.5)),
     "talk": (talk, (1.2, 1.8)),
     "free": (free, (1.8, 3.0)),
+    "idle": (idle, (1.0, 2.6)),
 }

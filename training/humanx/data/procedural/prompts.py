@@ -125,6 +125,15 @@ _TABLE: dict[str, tuple[list[str], list[str]]] = {
             "a person stands relaxed while the other does their own thing",
         ],
     ),
+    "idle": (
+        ["stay calm", "relax", "stand still", "hold still"],
+        [
+            "two people stand quietly facing each other",
+            "the person stands calmly while the other stands still",
+            "nobody moves; both wait in place",
+            "the reactor stays relaxed and still",
+        ],
+    ),
 }
 
 

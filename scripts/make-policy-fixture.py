@@ -1,0 +1,83 @@
+"""Fixture for the browser policy test, computed by the training environment.
+
+A few states of `TrackingEnv` (procedural test clips, some random control steps
+in): the model's qpos/qvel, the reference's next K qpos frames, the actor's
+key-joint window, the observation `TrackingEnv.observe` builds from them and the
+actions the given policy.onnx answers -> tests/integration/policy-parity.fixture.json.
+The browser test loads the same state into MuJoCo WASM, rebuilds the observation
+with workers/physics/policy.ts and runs policy.onnx in onnxruntime-web.
+
+The env reads positions right after mj_step (one substep stale, in training and
+in the page alike); here every state is mj_forward-ed first, so that the
+fixture's state and its observation agree exactly.
+
+Usage: python scripts/make-policy-fixture.py [--policy public/models/policy.onnx] [--data data/procedural/test.npz]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import onnxruntime as ort
+
+from humanx.data.clip import load_clips
+from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.obs import self_features
+from humanx.policy.reference import build_reference_set
+from humanx.policy.spec import load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--policy", default=str(ROOT / "public/models/policy.onnx"))
+    ap.add_argument("--data", default=str(ROOT / "data/procedural/test.npz"))
+    ap.add_argument("--out", default=str(ROOT / "tests/integration/policy-parity.fixture.json"))
+    args = ap.parse_args()
+
+    spec = load_spec(ROOT / "public/models/humanoid.xml")
+    model = mujoco.MjModel.from_xml_path(spec.xml_path)
+    clips = [c for c in load_clips(Path(args.data)) if c.kind in ("handshake", "push", "walk_at")][:6]
+    refs = build_reference_set(model, spec, clips)
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=3, assist=0.5, mismatch_prob=0.0, actor_noise=0.02, seed=7))
+    rng = np.random.default_rng(7)
+    for _ in range(12):
+        env.step(rng.normal(0, 0.3, (3, model.nu)))
+    for d in env.datas:
+        mujoco.mj_forward(model, d)
+    st = env._gather()
+    env.feat[:] = self_features(st["pos"], st["rot"], st["vel"], st["angvel"])
+    obs = env.observe()
+
+    sess = ort.InferenceSession(args.policy, providers=["CPUExecutionProvider"])
+    actions = np.concatenate([sess.run(None, {sess.get_inputs()[0].name: o[None]})[0] for o in obs])
+    states = []
+    for i, d in enumerate(env.datas):
+        fut = [int(env._clip_frame(np.array([i]), k)[0]) for k in range(1, spec.ref_frames + 1)]
+        states.append({
+            "qpos": d.qpos.tolist(), "qvel": d.qvel.tolist(),
+            "ref_qpos": refs.qpos[fut].tolist(),  # reactor qpos (free joint + hinges) at t+1..t+K
+            "actor_real": env.real_hist[i][:, env.key].tolist(),  # T x key x 3, Z-up, oldest first
+            "actor_plan": refs.actor[[int(env._clip_frame(np.array([i]), o)[0]) for o in range(-spec.actor_window + 1, 1)]][:, env.key].tolist(),
+            "obs": obs[i].tolist(), "actions": actions[i].tolist(),
+        })
+    fixture = {
+        "about": "scripts/make-policy-fixture.py: TrackingEnv states (mj_forward-ed), their observation and policy.onnx's "
+                 "actions; MuJoCo Z-up; the browser test rebuilds both (workers/physics/policy.ts)",
+        "policy_sha256": hashlib.sha256(Path(args.policy).read_bytes()).hexdigest(),
+        "model_sha256": hashlib.sha256(Path(spec.xml_path).read_bytes()).hexdigest(),
+        "root_qpos": int(model.jnt_qposadr[model.joint("root").id]),
+        "states": states,
+    }
+    Path(args.out).write_text(json.dumps(fixture) + "\n")
+    print(f"wrote {args.out} ({len(states)} states, policy {Path(args.policy).name})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,97 @@
+// The tracking policy in the page computes what training computed: from the same MuJoCo state,
+// reference frames and actor window, the physics worker's observation (workers/physics/policy.ts
+// over MuJoCo WASM, reference joints through its scratch-data kinematics) equals
+// TrackingEnv.observe, and policy.onnx in onnxruntime-web answers the same actions as native
+// onnxruntime. Fixture: python scripts/make-policy-fixture.py (rerun after every policy export).
+import { createHash } from 'node:crypto';
+import { readFileSync } from 'node:fs';
+import { resolve } from 'node:path';
+import { afterAll, beforeAll, describe, expect, test } from 'vitest';
+import { fromMujoco, quatFromMujoco } from '../../src/core/axes';
+import { Policy, PolicyError, buildObservation, parsePolicySpec, type PolicySpec } from '../../workers/physics/policy';
+import type { Simulation } from '../../workers/physics/simulation';
+import { MODELS, newSimulation, skeleton } from './mujoco';
+
+const model = new Uint8Array(readFileSync(MODELS + 'policy.onnx'));
+const sidecarJson = JSON.parse(readFileSync(MODELS + 'policy.json', 'utf8'));
+const fx = JSON.parse(readFileSync(resolve(__dirname, 'policy-parity.fixture.json'), 'utf8'));
+const maxDiff = (a: ArrayLike<number>, b: ArrayLike<number>) => {
+  expect(a.length).toBe(b.length);
+  let m = 0;
+  for (let i = 0; i < a.length; i++) m = Math.max(m, Math.abs(a[i] - b[i]));
+  return m;
+};
+
+let sim: Simulation, spec: PolicySpec, policy: Policy;
+beforeAll(async () => {
+  sim = await newSimulation();
+  spec = parsePolicySpec(sidecarJson, 'policy.json', skeleton, sim.actuatorNames(), skeleton.fps);
+  policy = await Policy.load(model, 'policy.onnx', spec);
+  sim.attachPolicy(spec);
+});
+afterAll(async () => {
+  await policy?.release();
+  sim?.delete();
+});
+
+/** A fixture state in the simulation: its qpos/qvel, and its next K reference qpos as Y-up reference frames. */
+function load(st: { qpos: number[]; qvel: number[]; ref_qpos: number[][] }): void {
+  sim.loadMujocoState(st.qpos, st.qvel);
+  const r: number = fx.root_qpos, size = 7 + skeleton.nHinges;
+  const hinge = sim.hingeQposAddresses();
+  const frames = new Float64Array(st.ref_qpos.length * size);
+  st.ref_qpos.forEach((q, k) => {
+    fromMujoco(q, r, frames, k * size);
+    quatFromMujoco(q, r + 3, frames, k * size + 3);
+    hinge.forEach((a, i) => (frames[k * size + 7 + i] = q[a]));
+  });
+  sim.setReference(frames, sim.simTime + sim.controlDt, true);
+}
+
+describe('policy observation and actions = training', () => {
+  test('the fixture was made from this policy', () => {
+    const sha = createHash('sha256').update(model).digest('hex');
+    expect(sha, 'fixture is stale: run python scripts/make-policy-fixture.py').toBe(fx.policy_sha256);
+  });
+
+  test.each([0, 1, 2])('state %i: observation and actions match', async (i) => {
+    const st = fx.states[i];
+    load(st);
+    expect(sim.beginStep()).toBeUndefined();
+    const x = sim.policyInputs()!;
+    x.actorReal.set(st.actor_real.flat(2));
+    x.actorPlan.set(st.actor_plan.flat(2));
+    const obs = new Float32Array(spec.obsSize);
+    buildObservation(spec, x, obs);
+    expect(maxDiff(obs, st.obs)).toBeLessThan(1e-4);
+    const a = await policy.act(obs);
+    expect(maxDiff(a, st.actions)).toBeLessThan(1e-4);
+    // a different state gives a different observation: the comparison above can fail
+    expect(maxDiff(obs, fx.states[(i + 1) % 3].obs)).toBeGreaterThan(0.05);
+  });
+
+  test('the actor window follows the actor the physics is given', () => {
+    const poses = new Float64Array(skeleton.nBodies * 7);
+    for (let b = 0; b < skeleton.nBodies; b++) {
+      poses.set([0.1 * b, 1, 2 + 0.01 * b], 7 * b);
+      poses[7 * b + 3] = 1;
+    }
+    sim.setActor(poses);
+    sim.beginStep();
+    const real = sim.policyInputs()!.actorReal, nk = spec.keyJoints.length, last = (spec.actorWindow - 1) * nk * 3;
+    const k = spec.keyJoints[1];
+    // MuJoCo (x, y, z) = Y-up (z, x, y)
+    expect([real[last + 3], real[last + 4], real[last + 5]]).toEqual([2 + 0.01 * k, 0.1 * k, 1]);
+  });
+
+  test('a policy for another body is refused, naming the file', () => {
+    const other = structuredClone(sidecarJson);
+    other.action.actuators = other.action.actuators.slice(1);
+    expect(() => parsePolicySpec(other, 'models/policy.json', skeleton, sim.actuatorNames(), skeleton.fps)).toThrow(PolicyError);
+    expect(() => parsePolicySpec({ ...sidecarJson, control_hz: 60 }, 'p.json', skeleton, sim.actuatorNames(), skeleton.fps)).toThrow(/60 Hz/);
+  });
+
+  test('garbage instead of policy.onnx is a PolicyError', async () => {
+    await expect(Policy.load(new Uint8Array([1, 2, 3, 4]), 'models/policy.onnx', spec)).rejects.toThrow(PolicyError);
+  });
+});

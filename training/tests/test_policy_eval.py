@@ -1,0 +1,184 @@
+"""`humanx eval-policy` (Tab. 8): rows, the PD/assist property, the policy path against the PD path, IV, errors.
+
+Three test clips cut to 90 frames (the plain PD tracker without assist loses the
+body by frame ~50-80 on every clip, with assist it holds standing clips), a tiny
+policy exported by a 1-iteration PPO run, and a hand-built ONNX that always
+answers zero actions. About 20 CPU seconds.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import onnx
+import pytest
+from onnx import TensorProto, helper
+
+from humanx.cli import MODELS_DIR, main
+from humanx.data.clip import ACTOR, Clip, load_clips, save_clips
+from humanx.policy.evaluate import (
+    METHODS, OURS, PD, PHC, PolicyBudget, PolicyError, disable_actor_collisions, evaluate_policies, markdown_table,
+)
+from humanx.policy.ppo import PPOConfig, smoke
+from humanx.policy.spec import load_spec
+
+XML = MODELS_DIR / "humanoid.xml"
+TEST = Path(__file__).resolve().parents[2] / "data" / "procedural" / "test.npz"
+KINDS = ("point", "talk", "idle")  # standing reactions
+FRAMES = 90
+
+
+def _cut(c: Clip, frames: int, shift=(0.0, 0.0, 0.0)) -> Clip:
+    pos = c.positions[:frames].copy()
+    pos[:, ACTOR] += np.asarray(shift, np.float32)
+    return Clip(pos, c.texts, c.kind, c.source, c.heights, c.angles[:frames], c.root_pos[:frames], c.root_rot[:frames],
+                c.meta)
+
+
+@pytest.fixture(scope="module")
+def clips() -> list[Clip]:
+    if not TEST.is_file():
+        pytest.skip(f"{TEST}: run `humanx data --out data/procedural --hours 2`")
+    by_kind = {}
+    for c in load_clips(TEST):
+        by_kind.setdefault(c.kind, c)
+    return [_cut(by_kind[k], FRAMES) for k in KINDS]
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory, clips) -> Path:
+    path = tmp_path_factory.mktemp("clips") / "test.npz"
+    save_clips(path, clips)
+    return path
+
+
+@pytest.fixture(scope="module")
+def tiny_policy(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("policy")
+    smoke(XML, iterations=1, num_envs=4, amp=False, eval_steps=2, ppo=PPOConfig(hidden=(16,), steps_per_env=4),
+          export_dir=out, log=lambda _: None)
+    return out / "policy.onnx"
+
+
+@pytest.fixture(scope="module")
+def zero_policy(tmp_path_factory) -> Path:
+    """An ONNX policy whose actions are always 0 (obs @ 0), batch fixed at 1 as rsl-rl exports; no sidecar."""
+    spec = load_spec(XML)
+    nu = len(spec.actuator_names)
+    w = helper.make_tensor("w", TensorProto.FLOAT, [spec.obs_dim, nu], np.zeros(spec.obs_dim * nu, np.float32))
+    graph = helper.make_graph([helper.make_node("MatMul", ["obs", "w"], ["actions"])], "zero",
+                              [helper.make_tensor_value_info("obs", TensorProto.FLOAT, [1, spec.obs_dim])],
+                              [helper.make_tensor_value_info("actions", TensorProto.FLOAT, [1, nu])], [w])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)])
+    model.ir_version = 9
+    path = tmp_path_factory.mktemp("zero") / "zero.onnx"
+    onnx.save(model, str(path))
+    return path
+
+
+def _quiet(_):
+    pass
+
+
+def test_table_has_the_three_rows_and_missing_policies_are_not_available(archive, tiny_policy, tmp_path):
+    missing = tmp_path / "nope" / "policy.onnx"
+    res = evaluate_policies(archive, XML, {PD: None, PHC: missing, OURS: tiny_policy}, PolicyBudget(iv_every=10),
+                            tmp_path / "out.json", log=_quiet)
+    assert [r["method"] for r in res["rows"]] == list(METHODS)
+    pd, phc, ours = res["rows"]
+    assert phc["metrics"] is None and phc["note"] == f"not available (no {missing})"
+    assert pd["assist"] == 1.0 and ours["assist"] == 0.0 and phc["assist"] == 0.0
+    for r in (pd, ours):
+        m = r["metrics"]
+        assert m["clips"] == len(KINDS) and len(r["per_clip"]) == len(KINDS)
+        assert all(c["frames"] == FRAMES for c in r["per_clip"])
+        assert all(np.isfinite(m["all"][k]) and m["all"][k] >= 0 for k in ("mpjpe_mm", "acc_mm", "vel_mm"))
+    table = markdown_table(res["rows"])
+    lines = [ln for ln in table.splitlines() if ln.startswith("| ") and not ln.startswith("| Method")]
+    assert [ln.split(" | ")[0][2:] for ln in lines] == list(METHODS)
+    assert "not available (no" in lines[1]
+    saved = json.loads((tmp_path / "out.json").read_text())
+    assert saved["meta"]["test_clips"] == len(KINDS) and "disabled" in saved["meta"]["reactor_actor_collisions"]
+
+
+def test_root_assist_keeps_the_pd_tracker_standing_where_it_falls_without(archive, tmp_path):
+    rows = {}
+    for assist in (1.0, 0.0):
+        res = evaluate_policies(archive, XML, {PD: None}, PolicyBudget(assist=assist, iv_every=30), log=_quiet)
+        rows[assist] = res["rows"][0]["metrics"]
+    assert rows[1.0]["success_rate"] == 1.0, rows[1.0]
+    assert rows[0.0]["success_rate"] == 0.0, rows[0.0]  # the plain PD tracker cannot balance
+    assert rows[1.0]["all"]["mpjpe_mm"] < rows[0.0]["all"]["mpjpe_mm"]
+    assert rows[0.0]["succ"]["mpjpe_mm"] is None  # no successful clip: no PHC-convention error
+    # success on every clip: both conventions are the same clips, so the same numbers
+    assert rows[1.0]["succ"] == rows[1.0]["all"]
+
+
+def test_a_zero_action_onnx_policy_gives_exactly_the_pd_rows_metrics(archive, zero_policy):
+    res = evaluate_policies(archive, XML, {PD: None, OURS: zero_policy}, PolicyBudget(assist=0.0, iv_every=10),
+                            log=_quiet)
+    pd, ours = res["rows"]
+    assert pd["assist"] == ours["assist"] == 0.0
+    assert ours["metrics"] == pd["metrics"]
+    assert ours["per_clip"] == pd["per_clip"]
+
+
+def test_iv_is_zero_with_the_actor_far_away_and_positive_where_they_overlap(clips, tmp_path):
+    far = tmp_path / "far.npz"
+    save_clips(far, [_cut(c, 40, shift=(10.0, 0.0, 0.0)) for c in clips])
+    res = evaluate_policies(far, XML, {PD: None}, PolicyBudget(iv_every=3), log=_quiet)
+    m = res["rows"][0]["metrics"]
+    assert m["iv_frames"] > 0 and m["IV_litres"] == 0.0 and res["meta"]["reference_IV_litres"] == 0.0
+    # the actor standing inside the reactor: IV counts it (collisions are off, so nothing pushes them apart)
+    inside = tmp_path / "inside.npz"
+    shifted = []
+    for c in clips:
+        c = _cut(c, 40)
+        c.positions[:, ACTOR] = c.positions[:, 1]
+        shifted.append(c)
+    save_clips(inside, shifted)
+    res = evaluate_policies(inside, XML, {PD: None}, PolicyBudget(iv_every=3), log=_quiet)
+    assert res["rows"][0]["metrics"]["IV_litres"] > 1.0  # litres: two bodies in one place
+
+
+def test_disabling_actor_collisions_removes_every_reactor_actor_contact():
+    model = mujoco.MjModel.from_xml_path(str(XML))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    mocap_bodies = np.flatnonzero(model.body_mocapid >= 0)
+    for b in mocap_bodies:  # each actor body onto the reactor body of the same name
+        data.mocap_pos[model.body_mocapid[b]] = data.xpos[model.body(model.body(b).name.removeprefix("actor_")).id]
+
+    def actor_contacts() -> int:
+        mujoco.mj_forward(model, data)
+        bodies = model.geom_bodyid[data.contact.geom[: data.ncon]] if data.ncon else np.zeros((0, 2), int)
+        return int(np.isin(bodies, mocap_bodies).any(1).sum())
+
+    assert actor_contacts() > 0
+    assert disable_actor_collisions(model) > 0
+    assert actor_contacts() == 0
+
+
+def test_malformed_policy_is_an_error_and_the_cli_writes_the_doc_section(archive, tmp_path, capsys):
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"not an onnx graph")
+    with pytest.raises(PolicyError, match="bad.onnx"):
+        evaluate_policies(archive, XML, {OURS: bad}, PolicyBudget(), log=_quiet)
+    assert main(["eval-policy", "--test", str(archive), "--no-pd", "--no-phc", "--policy", str(bad),
+                 "--out", str(tmp_path / "x.json"), "--doc", ""]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.onnx" in err[0]
+
+    doc = tmp_path / "results.md"
+    doc.write_text("# r\n\n<!-- policy-eval:start -->\nold\n<!-- policy-eval:end -->\n\ntail\n")
+    missing = tmp_path / "missing.onnx"
+    assert main(["eval-policy", "--test", str(archive), "--clips", "1", "--iv-every", "30", "--phc", str(missing),
+                 "--policy", str(missing), "--out", str(tmp_path / "e.json"), "--doc", str(doc)]) == 0
+    text = doc.read_text()
+    assert "old" not in text and text.endswith("<!-- policy-eval:end -->\n\ntail\n")
+    assert "humanx eval-policy --test" in text and "--clips 1" in text and "collisions are disabled" in text
+    assert text.count("not available (no") == 2 and "| PD + assist | 1 |" in text
+    assert json.loads((tmp_path / "e.json").read_text())["meta"]["test_clips"] == 1

@@ -1,0 +1,183 @@
+/**
+ * The actor-aware tracking policy inside the physics worker: policy.json (written
+ * by training/humanx/policy/spec.py, the one description both sides read) checked
+ * against the loaded model, the observation built exactly as
+ * training/humanx/policy/obs.py builds it, and policy.onnx run in onnxruntime-web.
+ *
+ * Everything here is MuJoCo Z-up; the "heading frame" is the world turned by the
+ * pelvis' yaw, origin at the pelvis (see spec.py).
+ */
+
+import * as ort from 'onnxruntime-web';
+import { FileError } from '../../src/core/errors';
+import type { Skeleton } from '../../src/core/skeleton';
+
+/** policy.onnx / policy.json that cannot drive this model. */
+export class PolicyError extends FileError {
+  constructor(file: string, problem: string) {
+    super(file, problem);
+    this.name = 'PolicyError';
+  }
+}
+
+/** What the observation builder and the action mapping need from policy.json. */
+export interface PolicySpec {
+  file: string;
+  obsSize: number;
+  /** joints of the reactor's own state, the skeleton's joints in order */
+  nJoints: number;
+  refFrames: number;
+  actorWindow: number;
+  /** skeleton joint index of each key joint of ŷ / y_real */
+  keyJoints: Int32Array;
+  actionScale: number;
+  /** per action (= MuJoCo actuator id): its ctrl range */
+  ctrlLow: Float64Array;
+  ctrlHigh: Float64Array;
+  /** slices of the layout, in order */
+  layout: { name: string; start: number; stop: number }[];
+  /** the training record (iterations, final assist, …) for the HUD and the API */
+  training: Record<string, unknown>;
+}
+
+const LAYOUT = ['root_height', 'body_pos', 'body_rot', 'body_vel', 'body_angvel', 'ref_pos', 'actor_plan', 'actor_real'];
+
+/**
+ * Reads policy.json and checks it against the skeleton and the compiled model's
+ * actuator names (MuJoCo order): a policy trained on another body is refused here.
+ */
+export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton, actuatorNames: string[], controlHz: number): PolicySpec {
+  const fail = (why: string): never => {
+    throw new PolicyError(file, why);
+  };
+  const j = json as Record<string, any>;
+  if (!j || typeof j !== 'object' || !j.action || !j.observation) fail('not a policy sidecar (no "action"/"observation")');
+  if (j.control_hz !== controlHz) fail(`control rate ${j.control_hz} Hz, the model runs ${controlHz} Hz`);
+  const a = j.action, o = j.observation;
+  const names = a.actuators as unknown[];
+  if (!Array.isArray(names) || names.length !== actuatorNames.length || names.some((n, i) => n !== actuatorNames[i]))
+    fail(`actuators do not match the model's ${actuatorNames.length} actuators (trained on another humanoid.xml?)`);
+  if (!Array.isArray(o.joints) || o.joints.join() !== skeleton.jointNames.join()) fail('joints differ from skeleton.json');
+  const key = (o.actor_key_joints as string[]).map((n) => skeleton.jointNames.indexOf(n));
+  if (key.some((k) => k < 0)) fail('a key joint is not in skeleton.json');
+  const range = a.ctrl_range as number[][];
+  if (!Array.isArray(range) || range.length !== names.length) fail('ctrl_range does not have one row per actuator');
+  const layout = (o.layout as { name: string; shape: number[]; start: number; stop: number }[]) ?? [];
+  if (layout.map((l) => l.name).join() !== LAYOUT.join()) fail(`observation layout is not ${LAYOUT.join(', ')}`);
+  const spec: PolicySpec = {
+    file,
+    obsSize: o.size,
+    nJoints: skeleton.nJoints,
+    refFrames: o.ref_frames,
+    actorWindow: o.actor_window,
+    keyJoints: Int32Array.from(key),
+    actionScale: a.scale,
+    ctrlLow: Float64Array.from(range, (r) => r[0]),
+    ctrlHigh: Float64Array.from(range, (r) => r[1]),
+    layout: layout.map(({ name, start, stop }) => ({ name, start, stop })),
+    training: j.training ?? {},
+  };
+  const J = spec.nJoints, K = spec.refFrames, T = spec.actorWindow, nk = key.length;
+  const expect = 1 + 3 * (J - 1) + 6 * J + 3 * J + 3 * J + 3 * K * J + 2 * 3 * T * nk;
+  if (spec.obsSize !== expect || layout[layout.length - 1].stop !== expect)
+    fail(`observation size ${spec.obsSize} does not fit ${J} joints, ${K} reference frames, ${T} × ${nk} actor joints (${expect})`);
+  if (!(spec.actionScale > 0)) fail('action scale must be positive');
+  return spec;
+}
+
+/** The reactor's own state and its inputs for one observation (MuJoCo frame, joints in skeleton order). */
+export interface PolicyInputs {
+  /** J × 3 body origins (= joint positions) */
+  pos: Float64Array;
+  /** J × 9 body rotation matrices, row-major (MuJoCo xmat) */
+  rot: Float64Array;
+  /** J × 3 linear velocity of each body origin */
+  vel: Float64Array;
+  /** J × 3 angular velocity */
+  angvel: Float64Array;
+  /** K × J × 3 reference joints at t+1..t+K */
+  refFuture: Float64Array;
+  /** T × nKey × 3 planned actor ŷ at t-T+1..t, oldest first */
+  actorPlan: Float64Array;
+  /** T × nKey × 3 captured actor y_real, same frames */
+  actorReal: Float64Array;
+}
+
+export function createPolicyInputs(spec: PolicySpec): PolicyInputs {
+  const J = spec.nJoints, nk = spec.keyJoints.length;
+  return {
+    pos: new Float64Array(3 * J), rot: new Float64Array(9 * J), vel: new Float64Array(3 * J), angvel: new Float64Array(3 * J),
+    refFuture: new Float64Array(spec.refFrames * J * 3),
+    actorPlan: new Float64Array(spec.actorWindow * nk * 3),
+    actorReal: new Float64Array(spec.actorWindow * nk * 3),
+  };
+}
+
+/** The observation vector (spec.obsSize floats) into `out`; obs.py's build_obs and self_features, one env. */
+export function buildObservation(spec: PolicySpec, x: PolicyInputs, out: Float32Array): void {
+  const J = spec.nJoints, R = x.rot;
+  // heading: yaw of the pelvis body's x axis (column 0 of its rotation)
+  const yaw = Math.atan2(R[3], R[0]);
+  const c = Math.cos(yaw), s = Math.sin(yaw);
+  const ox = x.pos[0], oy = x.pos[1], oz = x.pos[2];
+  let k = 0;
+  const vec = (vx: number, vy: number, vz: number): void => {
+    out[k++] = c * vx + s * vy;
+    out[k++] = -s * vx + c * vy;
+    out[k++] = vz;
+  };
+  const points = (p: Float64Array): void => {
+    for (let i = 0; i < p.length; i += 3) vec(p[i] - ox, p[i + 1] - oy, p[i + 2] - oz);
+  };
+  out[k++] = oz;
+  for (let j = 1; j < J; j++) vec(x.pos[3 * j] - ox, x.pos[3 * j + 1] - oy, x.pos[3 * j + 2] - oz);
+  for (let j = 0; j < J; j++) {
+    const m = 9 * j;
+    vec(R[m], R[m + 3], R[m + 6]); // column 0
+    vec(R[m + 1], R[m + 4], R[m + 7]); // column 1
+  }
+  for (let j = 0; j < J; j++) vec(x.vel[3 * j], x.vel[3 * j + 1], x.vel[3 * j + 2]);
+  for (let j = 0; j < J; j++) vec(x.angvel[3 * j], x.angvel[3 * j + 1], x.angvel[3 * j + 2]);
+  points(x.refFuture);
+  points(x.actorPlan);
+  points(x.actorReal);
+  if (k !== spec.obsSize) throw new Error(`observation has ${k} floats, policy.json says ${spec.obsSize}`);
+}
+
+/** policy.onnx in onnxruntime-web (WASM, one thread: it is a small MLP run 30 times a second). */
+export class Policy {
+  private constructor(readonly spec: PolicySpec, private readonly session: ort.InferenceSession, private readonly input: string) {}
+
+  static async load(model: Uint8Array, modelFile: string, spec: PolicySpec): Promise<Policy> {
+    let session: ort.InferenceSession;
+    try {
+      ort.env.wasm.numThreads = 1;
+      session = await ort.InferenceSession.create(model, { executionProviders: ['wasm'], graphOptimizationLevel: 'all' });
+    } catch (e) {
+      throw new PolicyError(modelFile, `onnxruntime could not load it (${(e as Error).message ?? e})`);
+    }
+    const p = new Policy(spec, session, session.inputNames[0]);
+    try {
+      const a = await p.act(new Float32Array(spec.obsSize));
+      if (a.length !== spec.ctrlLow.length) throw new Error(`${a.length} actions for ${spec.ctrlLow.length} actuators`);
+    } catch (e) {
+      await session.release();
+      throw new PolicyError(modelFile, `does not run on a ${spec.obsSize}-float observation (${(e as Error).message ?? e})`);
+    }
+    return p;
+  }
+
+  /** Mean actions (deterministic) for one observation. */
+  async act(obs: Float32Array): Promise<Float32Array> {
+    const feeds = { [this.input]: new ort.Tensor('float32', obs, [1, obs.length]) };
+    const out = await this.session.run(feeds);
+    const t = out[this.session.outputNames[0]];
+    const a = Float32Array.from(t.data as Float32Array);
+    t.dispose();
+    return a;
+  }
+
+  async release(): Promise<void> {
+    await this.session.release();
+  }
+}
