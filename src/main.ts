@@ -86,7 +86,8 @@ async function boot(): Promise<void> {
   }
   const skel = files.skeleton;
   const geoms = parseBodyGeoms(files.xml, files.xmlFile, skel.bodyNames);
-  const physics = await PhysicsClient.create(files);
+  const tracker = params.get('tracker');
+  const physics = await PhysicsClient.create({ ...files, settings: tracker === 'pd' || tracker === 'policy' ? { tracker } : {} });
   let state = physics.read();
   for (const t0 = performance.now(); state.seq < 0; state = physics.read()) {
     if (performance.now() - t0 > 15_000) throw new PhysicsLoadError(files.xmlFile, 'physics published no state within 15 s');

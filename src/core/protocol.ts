@@ -328,7 +328,7 @@ export type FromWorker =
   /** a load failure; the worker stays alive but does not simulate */
   | { type: 'error'; file: string; reason: string }
   /** the tracking policy loaded (training: policy.json's record) or could not be used */
-  | { type: 'policy'; ok: true; training: Record<string, unknown> }
+  | { type: 'policy'; ok: true; training: Record<string, unknown>; fallHeight: number }
   | { type: 'policy'; ok: false; file: string; reason: string }
   /** the reactor was reset; reason e.g. 'nan', 'qacc', 'qvel', 'below-floor', 'far-away', 'mujoco-warning', 'request' */
   | { type: 'reset'; reason: string; simTime: number; count: number };

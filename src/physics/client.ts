@@ -51,7 +51,7 @@ export class PolicyLoadError extends FileError {
 export type PolicyStatus =
   | { state: 'none' }
   | { state: 'loading' }
-  | { state: 'ready'; training: Record<string, unknown> }
+  | { state: 'ready'; training: Record<string, unknown>; /** head below this (m, Y-up height) = fallen */ fallHeight: number }
   | { state: 'error'; file: string; reason: string };
 
 export interface PhysicsClientOptions extends ModelFiles {
@@ -298,7 +298,7 @@ export class PhysicsClient {
           this.emit('reset', { reason: m.reason, simTime: m.simTime, count: m.count });
         } else if (m.type === 'policy') {
           const was = this.policy.state;
-          this.policy = m.ok ? { state: 'ready', training: m.training } : { state: 'error', file: m.file, reason: m.reason };
+          this.policy = m.ok ? { state: 'ready', training: m.training, fallHeight: m.fallHeight } : { state: 'error', file: m.file, reason: m.reason };
           if (this.policy.state !== was || !m.ok) this.emit('policy', this.policy);
         }
       });

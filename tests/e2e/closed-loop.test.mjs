@@ -69,7 +69,9 @@ async function fresh(page, preset) {
 describe('closed loop: the planner drives the reactor', () => {
   let page, problems;
   before(async () => {
-    ({ page, problems } = await open(ctx.browser, `${ctx.server.url}?xr=emulate&devui=0`, VIEW));
+    // HUMANX_TRACKER=pd|policy: the quality gate on one tracker (default: the page's own default)
+    const tracker = process.env.HUMANX_TRACKER ? `&tracker=${process.env.HUMANX_TRACKER}` : '';
+    ({ page, problems } = await open(ctx.browser, `${ctx.server.url}?xr=emulate&devui=0${tracker}`, VIEW));
     await until(page, (s) => s.planner.plansMade > 0, null, { timeout: 90_000, what: 'the first plan' });
   });
   after(() => page?.close());

@@ -36,6 +36,8 @@ export interface PolicySpec {
   ctrlHigh: Float64Array;
   /** slices of the layout, in order */
   layout: { name: string; start: number; stop: number }[];
+  /** fallen: head below this height, m (the training env's episode end; the page stands the reactor up) */
+  fallHeight: number;
   /** the training record (iterations, final assist, …) for the HUD and the API */
   training: Record<string, unknown>;
 }
@@ -75,6 +77,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
     ctrlLow: Float64Array.from(range, (r) => r[0]),
     ctrlHigh: Float64Array.from(range, (r) => r[1]),
     layout: layout.map(({ name, start, stop }) => ({ name, start, stop })),
+    fallHeight: j.fall_head_fraction * j.height,
     training: j.training ?? {},
   };
   const J = spec.nJoints, K = spec.refFrames, T = spec.actorWindow, nk = key.length;
@@ -82,6 +85,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
   if (spec.obsSize !== expect || layout[layout.length - 1].stop !== expect)
     fail(`observation size ${spec.obsSize} does not fit ${J} joints, ${K} reference frames, ${T} × ${nk} actor joints (${expect})`);
   if (!(spec.actionScale > 0)) fail('action scale must be positive');
+  if (!(spec.fallHeight > 0)) fail('no fall line (fall_head_fraction × height)');
   return spec;
 }
 

@@ -29,6 +29,10 @@ export class ModelError extends Error {
 /** Explosion thresholds: far beyond anything a person does, well before MuJoCo's own 1e10 guard. */
 const MAX_QVEL = 200; // rad/s or m/s
 const MAX_QACC = 1e6; // rad/s² or m/s²
+/** A reactor fallen (head below the policy's fall line) this long is stood up again, s. */
+const FALLEN_RESET_S = 1;
+/** m: the idle reference follows a reactor pushed further than this from it (see idleAnchor) */
+const IDLE_LEASH = 0.25;
 
 /**
  * Root-assist spring–damper, expressed as natural frequency (rad/s) and damping
@@ -95,6 +99,7 @@ export class Simulation {
   private readonly refSize: number;
   private readonly target: Float64Array;
   private hasReference = false;
+  private hadReference = false;
   private readonly actor: Float64Array;
   private actorSet = false;
   /** pelvis ground position (MuJoCo x, y) and heading at the start of the last good control step */
@@ -105,6 +110,14 @@ export class Simulation {
   private readonly actHinge: Int32Array;
   /** the start of the control step begun by beginStep (performance.now()) */
   private stepStart = 0;
+  /** sim seconds the head has been below the policy's fall line */
+  private fallenFor = 0;
+  /**
+   * Where the idle reference stands (MuJoCo x, y, heading): fixed in the world like the
+   * training references, set where the reactor was stood up or where its last reference
+   * ended, and dragged along when a push carries the reactor more than IDLE_LEASH away.
+   */
+  private readonly idleAnchor: Vec3 = [0, 0, 0];
 
   private constructor(
     private readonly mj: MainModule,
@@ -271,7 +284,7 @@ export class Simulation {
     this.stepStart = performance.now();
     let reset: string | undefined;
     const d = this.data, q = this.rootQpos;
-    const bad = this.fault();
+    const bad = this.fault() || this.fallen();
     if (bad) reset = this.faultReset(bad);
     else {
       this.lastGround[0] = d.qpos[q];
@@ -347,6 +360,7 @@ export class Simulation {
    * scratch data's kinematics (as reference.py computes them), and the actor's history.
    */
   private updatePolicyInputs(): void {
+    this.leashIdleAnchor();
     const P = this.policy!, x = P.inputs, sp = P.spec, d = this.data, J = sp.nJoints;
     const xpos = d.xpos, xmat = d.xmat, cvel = d.cvel, com = d.subtree_com, pc = 3 * this.pelvis;
     for (let j = 0; j < J; j++) {
@@ -366,10 +380,10 @@ export class Simulation {
     const fk = P.fk, f = P.frame, q = this.rootQpos;
     for (let k = 1; k <= sp.refFrames; k++) {
       if (!this.sampleReference(this.simTime + k * this.controlDt, f, true)) {
-        // idle: standing in the default pose where the reactor is, facing where it faces
-        const h = this.heading();
-        fk.qpos[q] = d.qpos[q];
-        fk.qpos[q + 1] = d.qpos[q + 1];
+        // idle: standing in the default pose at the anchor
+        const [ax, ay, h] = this.idleAnchor;
+        fk.qpos[q] = ax;
+        fk.qpos[q + 1] = ay;
         fk.qpos[q + 2] = this.standHeight;
         fk.qpos[q + 3] = Math.cos(h / 2);
         fk.qpos[q + 4] = 0;
@@ -517,6 +531,22 @@ export class Simulation {
     }
   }
 
+  /** Keeps the idle anchor within IDLE_LEASH of the pelvis (ground plane). */
+  private leashIdleAnchor(): void {
+    const d = this.data, q = this.rootQpos, a = this.idleAnchor;
+    const dx = d.qpos[q] - a[0], dy = d.qpos[q + 1] - a[1], r = Math.hypot(dx, dy);
+    if (r > IDLE_LEASH) {
+      a[0] += dx * (1 - IDLE_LEASH / r);
+      a[1] += dy * (1 - IDLE_LEASH / r);
+    }
+  }
+
+  private setIdleAnchor(x: number, y: number, heading: number): void {
+    this.idleAnchor[0] = x;
+    this.idleAnchor[1] = y;
+    this.idleAnchor[2] = heading;
+  }
+
   /** Pelvis heading: angle of its forward axis about up, in the MuJoCo ground plane. */
   private heading(): number {
     const xq = this.data.qpos, q = this.rootQpos + 3;
@@ -565,8 +595,23 @@ export class Simulation {
     // Off the floor there is no "where it was": stand again at the world origin.
     this.standAt(far ? [0, 0, g[2]] : g);
     this.ref = new Float64Array(0);
+    this.fallenFor = 0;
+    if (far) this.setIdleAnchor(0, 0, g[2]);
+    else this.setIdleAnchor(g[0], g[1], g[2]);
     this.resetCount++;
     return reason;
+  }
+
+  /**
+   * 'fell' when the head has been below the policy's fall line for FALLEN_RESET_S (the
+   * policy was never trained to get up). PD + assist holds the pelvis up and is not checked.
+   */
+  private fallen(): string {
+    if (!this.policy || !this.policyActive) return (this.fallenFor = 0), '';
+    const head = this.reactorBody[this.skeleton.jointNames.indexOf('head')];
+    const down = this.data.xpos[3 * head + 2] < this.policy.spec.fallHeight;
+    this.fallenFor = down ? this.fallenFor + this.controlDt : 0;
+    return this.fallenFor >= FALLEN_RESET_S ? 'fell' : '';
   }
 
   /** Why the reactor's state is unusable, or '' if it is fine. */
@@ -624,9 +669,15 @@ export class Simulation {
         this.refT0 += behind / fps;
       }
     } else {
+      if (this.hadReference || (n > 0 && u > n - 1)) {
+        // the plan ran out: stand where it ended
+        const d = this.data, q = this.rootQpos;
+        this.setIdleAnchor(d.qpos[q], d.qpos[q + 1], this.heading());
+      }
       if (n > 0 && u > n - 1) this.ref = new Float64Array(0);
       T.set(this.skeleton.defaultPose, 7);
     }
+    this.hadReference = this.hasReference;
   }
 
   /** Zeroes the pelvis' applied wrench (the policy runs without the assist). */

@@ -105,7 +105,7 @@ async function tick(): Promise<void> {
   setTimeout(loop, Math.max(0, Math.min(IDLE_TICK_MS, wait)));
 }
 
-/** Loads the policy beside the running PD tracker; the reactor switches over when it is ready. */
+/** Loads and attaches the policy; a policy that cannot be used is reported and the reactor is PD-tracked. */
 async function loadPolicy(files: NonNullable<Extract<ToWorker, { type: 'init' }>['policy']>, s: Simulation): Promise<void> {
   try {
     const spec = parsePolicySpec(files.sidecar, files.sidecarFile, s.skeleton, s.actuatorNames(), s.skeleton.fps);
@@ -113,7 +113,7 @@ async function loadPolicy(files: NonNullable<Extract<ToWorker, { type: 'init' }>
     s.attachPolicy(spec);
     obs = new Float32Array(spec.obsSize);
     policy = p;
-    post({ type: 'policy', ok: true, training: spec.training });
+    post({ type: 'policy', ok: true, training: spec.training, fallHeight: spec.fallHeight });
   } catch (e) {
     const err = e instanceof PolicyError ? e : new PolicyError(files.modelFile, (e as Error).message ?? String(e));
     post({ type: 'policy', ok: false, file: err.file, reason: err.problem });
@@ -142,6 +142,9 @@ async function init(m: Extract<ToWorker, { type: 'init' }>): Promise<void> {
     if (e instanceof ModelError) return post({ type: 'error', file: e.file, reason: e.reason });
     return post({ type: 'error', file: m.xmlFile, reason: (e as Error).message ?? String(e) });
   }
+  // The policy before 'ready': its WASM start-up may block this thread for a while, which the
+  // client's heartbeat watchdog (armed at 'ready') would take for a hung worker.
+  if (m.policy) await loadPolicy(m.policy, sim);
   try {
     start(m, sim);
   } catch (e) {
@@ -167,7 +170,6 @@ function start(m: Extract<ToWorker, { type: 'init' }>, s: Simulation): void {
   post({ type: 'ready', protocol: PROTOCOL_VERSION, timestep: s.timestep, substeps: s.substeps, fps: m.skeleton.fps });
   lastTick = performance.now();
   loop();
-  if (m.policy) void loadPolicy(m.policy, s);
 }
 
 scope.addEventListener('message', (ev: MessageEvent<ToWorker>) => {

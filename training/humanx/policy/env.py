@@ -25,7 +25,7 @@ from . import rewards as R
 from .actor_pose import ActorPlacer
 from .obs import build_obs, heading_inverse, self_features, to_local
 from .reference import ReferenceSet
-from .spec import PolicySpec
+from .spec import FALL_HEAD_FRAC, PolicySpec
 
 
 @dataclass
@@ -43,7 +43,7 @@ class EnvConfig:
     assist_max_torque: float = 150.0  # N m
     actor_noise: float = 0.01  # m, std of the capture noise added to y_real
     mismatch_prob: float = 0.1  # share of episodes whose y_real comes from another clip
-    fall_head_frac: float = 0.6  # fall: head below this fraction of body height
+    fall_head_frac: float = FALL_HEAD_FRAC
     max_root_dist: float = 0.5  # m, pelvis to reference pelvis (not checked in mismatch episodes)
     # False: w = 0 always, i.e. plain PHC imitation (Tab. 8's "PHC" row: no actor-aware terms).
     actor_aware: bool = True

@@ -31,6 +31,7 @@ SPEC_VERSION = 1
 ACTION_SCALE = 0.5  # rad per unit action (a residual on the reference's targets)
 REF_FRAMES = 3  # future reactor reference frames x̂ observed (t+1 .. t+K)
 ACTOR_WINDOW = 4  # recent frames of ŷ and y_real observed; also T of Eq. 11
+FALL_HEAD_FRAC = 0.6  # fallen: head below this fraction of body height (training ends the episode, the page stands it up)
 
 
 @dataclass(frozen=True)
@@ -173,6 +174,8 @@ def spec_to_json(spec: PolicySpec) -> dict:
             "kd": spec.kd.tolist(),
             "force_range": spec.force_range.tolist(),
         },
+        "fall_head_fraction": FALL_HEAD_FRAC,
+        "height": spec.height,
         "observation": {
             "size": spec.obs_dim,
             "joints": list(spec.joint_names),

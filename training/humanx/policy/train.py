@@ -39,7 +39,7 @@ from ..data.clip import Clip, DataError, load_clips
 from .env import EnvConfig, TrackingEnv
 from .export import export_policy
 from .ppo import PPOConfig, Trainer
-from .reference import build_reference_set
+from .reference import build_reference_set, synthetic_clips
 from .spec import load_spec
 
 CONFIGS = Path(__file__).parent / "configs"
@@ -63,6 +63,10 @@ class Curriculum:
 class PolicyTrainConfig:
     data: str = "data/procedural/train.npz"  # clip archive with joint angles
     max_clips: int = 0  # first N clips (0: all)
+    # Long synthetic references of a reactor standing in the default pose (half of them swaying a
+    # little) in front of a gesturing actor: the page's idle reference, held for longer than any clip.
+    standing_clips: int = 0
+    standing_frames: int = 600
     out: str = "runs/policy/cpu"
     models: str = ""  # folder with humanoid.xml + skeleton.json ("": public/models)
     iterations: int = 1000
@@ -151,6 +155,9 @@ class Schedule:
 def load_reference_clips(cfg: PolicyTrainConfig) -> list[Clip]:
     clips = load_clips(Path(cfg.data))
     clips = clips[: cfg.max_clips] if cfg.max_clips else clips
+    half = cfg.standing_clips // 2
+    clips = clips + synthetic_clips(half, cfg.standing_frames, seed=cfg.seed, motion=0.0) + synthetic_clips(
+        cfg.standing_clips - half, cfg.standing_frames, seed=cfg.seed + 1, motion=0.3)
     if not clips:
         raise DataError(f"{cfg.data}: no clips")
     if any(c.angles is None for c in clips):

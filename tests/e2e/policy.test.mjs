@@ -1,0 +1,73 @@
+// End-to-end: the shipped tracking policy (policy.onnx in the physics worker, no root assist)
+// keeps the reactor on its feet through a minute of puppeting in the built page: the actor
+// walks about, gestures, offers a hand and walks into the reactor (a push), with the planner
+// driving the reactor's reference all along. Sampled every animation frame through
+// window.humanx; what it measured is printed on every run, pass or fail.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { open, state, suite, until } from './harness.mjs';
+
+const ctx = suite();
+const J = { pelvis: 0, head: 15, right_wrist: 21 };
+const PUPPET_S = 60;
+
+/** The script, by sim time (s): what the actor does. */
+const SCRIPT = [
+  [0, (h) => h.walkTo(0.6, 1.4)],
+  [4, (h) => h.playGesture('wave')],
+  [9, (h) => h.walkTo(-0.5, 1.6)],
+  [14, (h) => h.setHandTarget('right', null)],
+  [16, (h) => h.walkTo(0, 1.0)],
+  [20, (h) => h.playGesture('offer')],
+  [26, (h) => h.walkTo(0, 0.05)], // into the reactor: a push
+  [34, (h) => h.walkTo(0.3, 1.5)],
+  [40, (h) => h.playGesture('push')],
+  [46, (h) => h.walkTo(-0.8, 1.2)],
+  [52, (h) => h.walkTo(0, 1.5)],
+];
+
+test('with the policy and no assist the reactor stays upright through 60 s of puppeting, push included', async () => {
+  const { page, problems, readyError } = await open(ctx.browser, ctx.server.url, { width: 960, height: 540 });
+  assert.equal(readyError, null);
+  await page.waitForFunction(() => window.humanx.policy().state !== 'loading', null, { timeout: 30_000 });
+  const policy = await page.evaluate(() => window.humanx.policy());
+  assert.equal(policy.state, 'ready', `policy: ${JSON.stringify(policy)}`);
+  await page.evaluate(() => window.humanx.setSettings({ tracker: 'policy' }));
+  await until(page, (s) => s.tracker.active === 'policy', null, { what: 'the policy to drive' });
+  const fallLine = policy.fallHeight;
+
+  const r = await page.evaluate(async ({ script, seconds }) => {
+    const h = window.humanx, steps = script.map(([t, f]) => [t, new Function('h', `return (${f})(h)`)]);
+    const s0 = h.state(), t0 = s0.simTime, resets0 = s0.resetCount;
+    let next = 0, minHead = Infinity, maxAssist = 0, notPolicy = 0, frames = 0, contact = 0, nonFinite = 0, maxPush = 0;
+    const p0 = s0.reactor.joints[0];
+    for (;;) {
+      await new Promise((res) => requestAnimationFrame(res));
+      const s = h.state(), t = s.simTime - t0;
+      while (next < steps.length && t >= steps[next][0]) steps[next++][1](h);
+      frames++;
+      if (!s.finite) nonFinite++;
+      minHead = Math.min(minHead, s.reactor.joints[15][1]);
+      maxAssist = Math.max(maxAssist, s.tracker.assistForce);
+      if (s.tracker.active !== 'policy') notPolicy++;
+      if (s.contacts.reactorActor > 0) contact++;
+      const p = s.reactor.joints[0];
+      maxPush = Math.max(maxPush, Math.hypot(p[0] - p0[0], p[2] - p0[2]));
+      if (t >= seconds) {
+        return { frames, minHead, maxAssist, notPolicy, contact, nonFinite, maxPush, resets: s.resetCount - resets0,
+          notices: s.notices, plans: s.planner.plansMade, simTime: t };
+      }
+    }
+  }, { script: SCRIPT.map(([t, f]) => [t, f.toString()]), seconds: PUPPET_S });
+  console.log(`policy, ${r.simTime.toFixed(1)} s sim, ${r.frames} frames: lowest head ${r.minHead.toFixed(2)} m (fall line ${fallLine.toFixed(2)}), `
+    + `resets ${r.resets}, contact frames ${r.contact}, reactor moved up to ${r.maxPush.toFixed(2)} m, plans ${r.plans}, `
+    + `assist force max ${r.maxAssist.toFixed(1)} N, frames not on the policy ${r.notPolicy}, non-finite ${r.nonFinite}`);
+  assert.equal(r.nonFinite, 0, 'a NaN reached the renderer');
+  assert.equal(r.maxAssist, 0, 'the root assist was used');
+  assert.equal(r.notPolicy, 0, 'the policy stopped driving');
+  assert.ok(r.contact > 0, 'the actor never touched the reactor: no push happened');
+  assert.equal(r.resets, 0, `the reactor was reset (fell or faulted): ${r.notices.filter((n) => /reset/.test(n))}`);
+  assert.ok(r.minHead > fallLine, `the head went down to ${r.minHead.toFixed(2)} m`);
+  assert.deepEqual(problems, []);
+  await page.close();
+});
