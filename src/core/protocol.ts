@@ -307,6 +307,11 @@ export type ToWorker =
       /** true: drop what is queued first; false: append after the last queued frame */
       replace: boolean;
     }
+  /**
+   * the plan's actor part ŷ for the tracking policy: n × nJoints × 3 Y-up joint positions at
+   * 30 fps, frame 0 at sim time t0; replaces the previous one
+   */
+  | { type: 'actor-plan'; joints: Float64Array; t0: number }
   | { type: 'settings'; settings: Partial<PhysicsSettings> }
   /** reset the reactor standing where it is (default pose, zero velocity) */
   | { type: 'reset' }

@@ -132,8 +132,9 @@ export class PhysicsClient {
   private readonly lastGood: PhysicsState;
   private readonly scratch: Float64Array;
   private settings: PhysicsSettings;
-  /** reference messages since the last `replace`, re-sent after a restart */
+  /** reference messages since the last `replace`, re-sent after a restart; likewise the last actor plan */
   private references: Extract<ToWorker, { type: 'reference' }>[] = [];
+  private actorPlan: Extract<ToWorker, { type: 'actor-plan' }> | null = null;
   private listeners = new Map<keyof PhysicsEvents, Set<(e: never) => void>>();
   private watchdog: ReturnType<typeof setInterval> | null = null;
   private lastBeat = 0;
@@ -194,6 +195,17 @@ export class PhysicsClient {
     if (msg.replace) this.references = [];
     this.references.push({ ...msg, frames: msg.frames.slice() });
     this.post(msg, [msg.frames.buffer]);
+  }
+
+  /**
+   * The planned actor ŷ (n × nJoints × 3 Y-up joints at 30 fps from sim time t0), for the
+   * tracking policy's actor-aware input; where it does not cover the present, ŷ = the captured actor.
+   */
+  pushActorPlan(joints: Float64Array, t0: number): void {
+    const n = this.skeleton.nJoints * 3;
+    if (joints.length === 0 || joints.length % n !== 0) throw new Error(`pushActorPlan: joints must be a non-empty multiple of ${n} floats`);
+    this.actorPlan = { type: 'actor-plan', joints: joints.slice(), t0 };
+    this.post({ ...this.actorPlan, joints: joints.slice() });
   }
 
   /** Drops all queued reference frames: the reactor holds the standing idle reference. */
@@ -289,6 +301,7 @@ export class PhysicsClient {
           this.beatAt = performance.now();
           this.lastBeat = Atomics.load(this.stateView.header, HEADER.HEARTBEAT);
           for (const r of this.references) worker.postMessage({ ...r, frames: r.frames.slice() });
+          if (this.actorPlan) worker.postMessage({ ...this.actorPlan, joints: this.actorPlan.joints.slice() });
           if (this.opts.standby ?? true) this.spare = this.spawn();
           this.emit('ready', { restarts: this.restarts, timestep: m.timestep, substeps: m.substeps, fps: m.fps });
           resolve();

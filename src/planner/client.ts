@@ -29,6 +29,8 @@ export interface WorkerLike {
 /** What the planner needs of the physics client. */
 export interface ReferenceSink {
   pushReference(frames: Float64Array, opts: { t0?: number; replace?: boolean }): void;
+  /** the plan's actor part ŷ (F × J × 3), for the tracking policy */
+  pushActorPlan?(joints: Float64Array, t0: number): void;
   clearReference(): void;
   /** the latest published state: a plan arriving between frames is timed by the physics' clock, not the last frame's */
   read(): PhysicsState;
@@ -348,6 +350,14 @@ export class PlannerClient {
     this.worker!.postMessage(msg, [history.buffer]);
   }
 
+  /** The actor's joints (F × J × 3) out of a plan's future (F × people × J × 3). */
+  private actorPart(future: Float64Array): Float64Array {
+    const J3 = this.opts.skeleton.nJoints * 3, P = Object.keys(this.sidecar.people).length, a = this.sidecar.people.actor;
+    const F = future.length / (P * J3), out = new Float64Array(F * J3);
+    for (let f = 0; f < F; f++) out.set(future.subarray((f * P + a) * J3, (f * P + a + 1) * J3), f * J3);
+    return out;
+  }
+
   private accept(m: Extract<FromPlanner, { type: 'plan' }>): void {
     const req = this.inFlight!;
     this.inFlight = null;
@@ -356,7 +366,10 @@ export class PlannerClient {
     const now = Math.max(this.simTime, this.opts.physics.read().simTime);
     const next: TimedReference = { frames: m.reference, t0: req.histEnd + 1 / fps };
     const reference = blendPlans(next, this.plan?.reference ?? null, this.current, now, this.size, fps, this.settings.fade);
-    if (this.settings.enabled) this.opts.physics.pushReference(reference.frames, { t0: reference.t0, replace: true });
+    if (this.settings.enabled) {
+      this.opts.physics.pushReference(reference.frames, { t0: reference.t0, replace: true });
+      this.opts.physics.pushActorPlan?.(this.actorPart(m.future), next.t0);
+    }
     const plan: Plan = {
       id: m.id, histEnd: req.histEnd, future: m.future, reference, steps: m.steps, ms: { ...m.ms, wall },
       ageAtUse: now - req.histEnd, prompted: req.prompted,

@@ -95,3 +95,25 @@ describe('policy observation and actions = training', () => {
     await expect(Policy.load(new Uint8Array([1, 2, 3, 4]), 'models/policy.onnx', spec)).rejects.toThrow(PolicyError);
   });
 });
+
+describe('the planned actor ŷ', () => {
+  test('the plan covering the present is the policy\'s ŷ; without one, ŷ = y_real', () => {
+    const J = skeleton.nJoints, nk = spec.keyJoints.length, last = (spec.actorWindow - 1) * nk * 3;
+    const plan = new Float64Array(10 * J * 3);
+    for (let f = 0; f < 10; f++) for (let j = 0; j < J; j++) plan.set([f, 1 + 0.01 * j, 2], (f * J + j) * 3);
+    // frame 0 one second ahead: not yet covering the present
+    sim.setActorPlan(plan, sim.simTime + 1);
+    sim.beginStep();
+    let x = sim.policyInputs()!;
+    expect(Array.from(x.actorPlan.subarray(last))).toEqual(Array.from(x.actorReal.subarray(last)));
+    // frame 0 2.5 frames before the next step's start: there ŷ = frame 2.5, interpolated
+    sim.setActorPlan(plan, sim.simTime + sim.controlDt - 2.5 / skeleton.fps);
+    sim.finishStep(null);
+    sim.beginStep();
+    x = sim.policyInputs()!;
+    const k = spec.keyJoints[2];
+    expect(x.actorPlan[last + 6]).toBeCloseTo(2, 9); // MuJoCo x = Y-up z
+    expect(x.actorPlan[last + 7]).toBeCloseTo(2.5, 6); // MuJoCo y = Y-up x = the frame number
+    expect(x.actorPlan[last + 8]).toBeCloseTo(1 + 0.01 * k, 9);
+  });
+});

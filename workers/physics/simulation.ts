@@ -102,6 +102,9 @@ export class Simulation {
   private hadReference = false;
   private readonly actor: Float64Array;
   private actorSet = false;
+  /** the plan's actor part ŷ: frames × nJoints × 3, Y-up, frame 0 at sim time actorPlanT0 */
+  private actorPlan = new Float64Array(0);
+  private actorPlanT0 = 0;
   /** pelvis ground position (MuJoCo x, y) and heading at the start of the last good control step */
   private readonly lastGround: Vec3 = [0, 0, 0];
   /** with a policy attached: its inputs, kept current by beginStep, and a scratch MjData for the reference's FK */
@@ -262,6 +265,13 @@ export class Simulation {
     return Math.max(0, Math.min(n, ahead));
   }
 
+  /** The planned actor ŷ (frames × nJoints × 3 Y-up, 30 fps from sim time t0) for the policy; replaces the last. */
+  setActorPlan(joints: Float64Array, t0: number): void {
+    if (joints.length % (3 * this.skeleton.nJoints) !== 0) throw new Error(`actor plan must be a multiple of ${3 * this.skeleton.nJoints} floats`);
+    this.actorPlan = joints.slice();
+    this.actorPlanT0 = t0;
+  }
+
   /** The actor's body poses, nBodies × 7 Y-up; applied to the mocap bodies from the next step on. */
   setActor(poses: ArrayLike<number>): void {
     this.actor.set(poses);
@@ -399,16 +409,29 @@ export class Simulation {
       const fx = fk.xpos, o = (k - 1) * J * 3;
       for (let j = 0; j < J; j++) for (let i = 0; i < 3; i++) x.refFuture[o + 3 * j + i] = fx[3 * this.reactorBody[j] + i];
     }
-    // y_real: the actor's key joints now, appended to the window (the first step fills it).
-    // The plan's actor part does not reach the physics yet, so ŷ = y_real (w = 0 in Eq. 11).
-    const key = sp.keyJoints, nk = key.length, T = sp.actorWindow, row = 3 * nk;
-    const real = x.actorReal;
+    // y_real and ŷ: the captured and the planned actor's key joints now, appended to their
+    // windows (the first step fills them). Where no plan covers the present, ŷ = y_real (w = 0).
+    const key = sp.keyJoints, nk = key.length, T = sp.actorWindow, row = 3 * nk, last = (T - 1) * row;
+    const real = x.actorReal, plan = x.actorPlan;
     real.copyWithin(0, row);
-    const last = (T - 1) * row;
+    plan.copyWithin(0, row);
     for (let i = 0; i < nk; i++) toMujoco(this.actor, POSE * key[i], real, last + 3 * i);
-    if (P.filled === 0) for (let t = 0; t < T - 1; t++) real.copyWithin(t * row, last, last + row);
+    const J3 = 3 * this.skeleton.nJoints, n = this.actorPlan.length / J3;
+    const u = (this.simTime - this.actorPlanT0) * this.skeleton.fps;
+    if (n > 1 && u >= 0 && u <= n - 1) {
+      const i0 = Math.min(n - 2, Math.floor(u)), w = u - i0, A = this.actorPlan, p = [0, 0, 0];
+      for (let i = 0; i < nk; i++) {
+        const a = i0 * J3 + 3 * key[i];
+        for (let c = 0; c < 3; c++) p[c] = (1 - w) * A[a + c] + w * A[a + J3 + c];
+        toMujoco(p, 0, plan, last + 3 * i);
+      }
+    } else plan.set(real.subarray(last, last + row), last);
+    if (P.filled === 0)
+      for (let t = 0; t < T - 1; t++) {
+        real.copyWithin(t * row, last, last + row);
+        plan.copyWithin(t * row, last, last + row);
+      }
     P.filled = Math.min(T, P.filled + 1);
-    x.actorPlan.set(real);
   }
   /** Resets the reactor standing where it is; reason is reported as given. */
   reset(reason = 'request'): string {

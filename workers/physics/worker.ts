@@ -187,6 +187,9 @@ scope.addEventListener('message', (ev: MessageEvent<ToWorker>) => {
     case 'reference':
       sim.setReference(m.frames, m.t0, m.replace);
       break;
+    case 'actor-plan':
+      sim.setActorPlan(m.joints, m.t0);
+      break;
     case 'settings':
       settings = { ...settings, ...m.settings };
       sim.setSettings(settings);
