@@ -42,7 +42,7 @@ async function scenario(page, seconds) {
     () => window.humanx.walkTo(0, 1.5),
     () => window.humanx.playGesture('offer') || window.humanx.setPrompt('shake my hand'),
   ];
-  const seen = { maxActorContacts: 0, minReactorHeadY: Infinity };
+  const seen = { maxActorContacts: 0, minReactorHeadY: Infinity, policyMs: [], policySteps: 0, samples: 0 };
   const t0 = Date.now();
   for (let i = 0; Date.now() - t0 < seconds * 1000; i++) {
     await page.evaluate(moves[i % moves.length]);
@@ -50,8 +50,13 @@ async function scenario(page, seconds) {
       await sleep(500);
       const s = await page.evaluate(() => {
         const x = window.humanx.state();
-        return { c: x.contacts.reactorActor, head: x.reactor.joints[15][1] };
+        return { c: x.contacts.reactorActor, head: x.reactor.joints[15][1], tracker: x.tracker };
       });
+      seen.samples++;
+      if (s.tracker.active === 'policy') {
+        seen.policySteps++;
+        seen.policyMs.push(s.tracker.policyMs);
+      }
       seen.maxActorContacts = Math.max(seen.maxActorContacts, s.c);
       seen.minReactorHeadY = Math.min(seen.minReactorHeadY, s.head);
     }
@@ -73,6 +78,9 @@ function summarize(stats, state, seen) {
     max_reactor_actor_contacts: seen.maxActorContacts,
     min_reactor_head_height_m: r(seen.minReactorHeadY),
     resets: state.resetCount,
+    // the tracking policy's share of a control step (observation + onnxruntime-web), sampled every 0.5 s
+    policy_ms_per_control_step: seen.policyMs.length ? { p50: r(pct(seen.policyMs, 50)), p95: r(pct(seen.policyMs, 95)) } : null,
+    policy_share_of_samples: r(seen.policySteps / Math.max(1, seen.samples)),
   };
 }
 
@@ -97,7 +105,9 @@ reactor and back and plays gestures. Last run ${b.date}, ${b.machine}.
 | real-time factor achieved (sim s / wall s) | ${b.realtime_factor_achieved} |
 | main-thread JS ms per frame (rAF callback, excl. GPU), p50 / p95 | ${b.main_thread_js_ms_per_frame.p50} / ${b.main_thread_js_ms_per_frame.p95} |
 | frames per second (SwiftShader) | ${b.fps} |
-| most reactor–actor contacts seen / lowest reactor head height | ${b.max_reactor_actor_contacts} / ${b.min_reactor_head_height_m} m |
+| tracker: samples driven by the policy (else PD + assist) | ${Math.round(100 * b.policy_share_of_samples)} % |
+| policy ms per control step (observation + inference, inside the figure above), p50 / p95 | ${b.policy_ms_per_control_step ? `${b.policy_ms_per_control_step.p50} / ${b.policy_ms_per_control_step.p95}` : '—'} |
+| most reactor–actor contacts seen / lowest reactor head height / reactor resets | ${b.max_reactor_actor_contacts} / ${b.min_reactor_head_height_m} m / ${b.resets} |
 | main-thread JS heap used after 60 s (the worker's heap is separate) | ${b.heap_60s.usedMB} MB |
 | main-thread JS heap used after 10 min | ${b.heap_10min ? `${b.heap_10min.usedMB} MB` : 'not run (use --long)'} |
 ${end}`;
