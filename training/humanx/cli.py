@@ -210,6 +210,25 @@ def cmd_train_policy(args: argparse.Namespace) -> None:
           f"policy.onnx + policy.json (copy them to public/models/ to ship)")
 
 
+def cmd_policy_rollouts(args: argparse.Namespace) -> None:
+    import json
+
+    from .data.clip import DataError, load_clips, save_clips
+    from .policy.rollouts import rollout_clips
+
+    try:
+        clips = [c for c in load_clips(Path(args.data)) if c.angles is not None]
+        if args.clips:
+            step = max(1, len(clips) // args.clips)
+            clips = clips[::step][: args.clips]
+        out, info = rollout_clips(Path(args.planner), clips, stride=args.stride, seed=args.seed)
+    except DataError as e:
+        raise UserError(str(e)) from None
+    save_clips(Path(args.out), out)
+    Path(args.out).with_suffix(".json").write_text(json.dumps({**info, "data": args.data}, indent=1) + "\n")
+    print(f"wrote {args.out}: {info['clips']} planner roll-outs (angle conversion FK error {100 * info['fk_error_m']:.1f} cm)")
+
+
 def cmd_export_policy(args: argparse.Namespace) -> None:
     from .data.clip import DataError
     from .policy.train import export_run
@@ -375,6 +394,14 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--curves", help="also write the curves PNG here (e.g. under docs/)")
     tp.add_argument("--no-progress", action="store_true", help="no progress bar")
     tp.set_defaults(func=cmd_train_policy)
+    pr = sub.add_parser("policy-rollouts", help="planner roll-outs over data-set clips, as tracking references for the policy")
+    pr.add_argument("--planner", default=str(MODELS_DIR / "planner.onnx"))
+    pr.add_argument("--data", default="data/procedural/train.npz")
+    pr.add_argument("--out", default="data/rollouts/train.npz")
+    pr.add_argument("--clips", type=int, default=400, help="clips, evenly spread (0 = all)")
+    pr.add_argument("--stride", type=int, default=10)
+    pr.add_argument("--seed", type=int, default=0)
+    pr.set_defaults(func=cmd_policy_rollouts)
     ep = sub.add_parser("export-policy", help="export a policy run's checkpoint (finished or not) to policy.onnx + policy.json")
     ep.add_argument("--run", default="runs/policy/cpu", help="run folder with checkpoint.pt and config.json")
     ep.add_argument("--out", default=str(MODELS_DIR), help="where to write policy.onnx + policy.json")

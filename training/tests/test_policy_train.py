@@ -70,3 +70,32 @@ def test_tiny_run_writes_the_run_folder_and_resumes(tmp_path):
     assert torch.load(run / "checkpoint.pt", weights_only=False)["iter"] == 3
     training = json.loads((run / "policy.json").read_text())["training"]
     assert training["iterations"] == 3 and training["final_assist"] == 0.0
+
+
+def test_extra_references_join_at_their_iteration(tmp_path):
+    clips, extra = tmp_path / "clips.npz", tmp_path / "extra.npz"
+    save_clips(clips, synthetic_clips(2, 60, seed=3))
+    save_clips(extra, synthetic_clips(3, 60, seed=4, motion=0.0))
+    cfg = json.loads((CONFIGS / "cpu.json").read_text())
+    cfg.update(num_envs=4, iterations=3, checkpoint_every=1, max_clips=0, standing_clips=0,
+               data=str(clips), extra_data=[str(extra)], extra_data_from=2, out=str(tmp_path / "run"))
+    cfg["ppo"].update(steps_per_env=8, hidden=[32, 32], amp_epochs=1)
+    path = tmp_path / "tiny.json"
+    path.write_text(json.dumps(cfg))
+    seen = []
+    import humanx.policy.env as env_module
+
+    real = env_module.TrackingEnv.set_references
+
+    def spy(self, refs):
+        seen.append(refs.clips)
+        real(self, refs)
+
+    env_module.TrackingEnv.set_references = spy
+    try:
+        assert main(["train-policy", "--config", str(path), "--no-progress"]) == 0
+    finally:
+        env_module.TrackingEnv.set_references = real
+    assert seen == [5]  # once, at iteration 2: the 2 clips + the 3 extra ones
+    rows = list(csv.DictReader(open(tmp_path / "run" / "log.csv")))
+    assert [int(r["iteration"]) for r in rows] == [0, 1, 2]

@@ -160,6 +160,12 @@ class TrackingEnv:
         self.mismatch[env] = np.where(mm, frames, -1)
         self._begin(env)
 
+    def set_references(self, refs: ReferenceSet) -> None:
+        """Track another reference set from now on; every episode restarts."""
+        self.refs = refs
+        self.transitions = []
+        self.reset(np.arange(self.cfg.num_envs))
+
     def start_at(self, clips: np.ndarray) -> None:
         """Evaluation: env i restarts at the first frame of clip clips[i], y_real from that clip (no mismatch)."""
         clips = np.asarray(clips, dtype=int)

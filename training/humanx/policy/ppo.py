@@ -41,6 +41,11 @@ class RslVecEnv(VecEnv):
     def get_observations(self) -> TensorDict:
         return self._obs
 
+    def refresh(self) -> None:
+        """After the env was reset from outside (new references)."""
+        self._obs = self._wrap(self.env.observe())
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
+
     def step(self, actions: torch.Tensor):
         obs, rew, term, timeout, terms = self.env.step(actions.detach().cpu().numpy().astype(np.float64))
         self._obs = self._wrap(obs)

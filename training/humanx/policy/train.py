@@ -67,6 +67,10 @@ class PolicyTrainConfig:
     # little) in front of a gesturing actor: the page's idle reference, held for longer than any clip.
     standing_clips: int = 0
     standing_frames: int = 600
+    # More clip archives appended to the references from iteration `extra_data_from` on, e.g. planner
+    # roll-outs (`humanx policy-rollouts`): data-set references first, then roll-outs (B.2).
+    extra_data: list = field(default_factory=list)
+    extra_data_from: int = 0
     out: str = "runs/policy/cpu"
     models: str = ""  # folder with humanoid.xml + skeleton.json ("": public/models)
     iterations: int = 1000
@@ -152,9 +156,11 @@ class Schedule:
 # --- data ---------------------------------------------------------------------
 
 
-def load_reference_clips(cfg: PolicyTrainConfig) -> list[Clip]:
+def load_reference_clips(cfg: PolicyTrainConfig, extra: bool = False) -> list[Clip]:
     clips = load_clips(Path(cfg.data))
     clips = clips[: cfg.max_clips] if cfg.max_clips else clips
+    for path in cfg.extra_data if extra else []:
+        clips = clips + load_clips(Path(path))
     half = cfg.standing_clips // 2
     clips = clips + synthetic_clips(half, cfg.standing_frames, seed=cfg.seed, motion=0.0) + synthetic_clips(
         cfg.standing_clips - half, cfg.standing_frames, seed=cfg.seed + 1, motion=0.3)
@@ -230,6 +236,16 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         schedule.apply(env_cfg)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2) + "\n")
 
+    extra_on = [False]
+
+    def maybe_add_extra(it: int) -> None:
+        """From extra_data_from on, track the extra references too (episodes restart)."""
+        if cfg.extra_data and not extra_on[0] and it >= cfg.extra_data_from:
+            extra_on[0] = True
+            refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, load_reference_clips(cfg, True))
+            env.set_references(refs)
+            trainer.vec.refresh()
+
     runner = trainer.runner
     start = runner.current_learning_iteration
     new_log = not (resume and log_path.exists())
@@ -244,6 +260,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         try:
             while runner.current_learning_iteration < cfg.iterations:
                 it = runner.current_learning_iteration
+                maybe_add_extra(it)
                 row = trainer.iterate()
                 schedule.update(it, row["episodes_terminated"], row["episodes_completed"])
                 row.update(
