@@ -281,7 +281,7 @@ def cmd_eval(args: argparse.Namespace) -> None:
     model = None if args.no_planner else Path(args.model)
     if model is not None and not model.is_file():
         raise UserError(f"{model}: no planner (export one with `humanx export`, or pass --no-planner)")
-    budget = Budget(clips=args.clips, iv_every=args.iv_every, seed=args.seed)
+    budget = Budget(clips=args.clips, iv_every=args.iv_every, seed=args.seed, policy=args.policy)
     out = Path(args.out)
     try:
         res = evaluate(Path(args.test), Path(args.data), model, out / "eval.json", out / "eval.md", budget,
@@ -446,6 +446,8 @@ def _add_eval_parsers(sub) -> None:
     e.add_argument("--data", default="data/procedural", help="folder with train.npz (retrieval) and val.npz (reference)")
     e.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"))
     e.add_argument("--no-planner", action="store_true", help="leave the planner rows out")
+    e.add_argument("--policy", default=str(MODELS_DIR / "policy.onnx"),
+                   help="tracking policy for the physics rows (planner output tracked in MuJoCo; '' = leave them out)")
     e.add_argument("--generated", nargs="+", metavar="JSON",
                    help="also score these motions: `humanx react` output or two-person clip JSON (e.g. from the page)")
     e.add_argument("--clips", type=int, default=0, help="test clips, evenly spread (default 0: the whole split)")

@@ -1,4 +1,4 @@
-"""Tracking-policy groundwork: spec, rewards, actor placement, env, AMP discriminator."""
+"""Tracking policy: spec, rewards, actor placement, env, AMP discriminator."""
 
 from __future__ import annotations
 

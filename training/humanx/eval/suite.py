@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ from .features import STRIDE, WINDOW, Evaluator, clip_windows
 from .geometry import IV_SAMPLES, interpenetration_volume, pose_geoms, skating_displacements
 
 SETTINGS = ("unconstrained", "text-guided")
-POLICY_NOTE = "not available: no trained policy yet"
+POLICY_NOTE = "not available: no policy.onnx (humanx train-policy, then humanx export-policy)"
 
 
 @dataclass
@@ -39,6 +39,7 @@ class Budget:
     stride: int = 10  # re-plan every S frames (the browser's default)
     history: int = ModelConfig.history  # H: frames given, not scored
     seed: int = 0
+    policy: str = ""  # policy.onnx for the physics rows ("" or missing: those rows say not available)
 
 
 def select(clips: list[Clip], n: int) -> list[Clip]:
@@ -139,6 +140,13 @@ def planner_latency(model: Path) -> dict:
             "text-guided": plan_latency(data, mc, steps, meta["cfg_scale"])["p50_ms"]}
 
 
+def _with_reactor_height(clip: Clip, height: float) -> tuple[float, float]:
+    """The clip's heights with the reactor's replaced: a simulated reactor is the sim's humanoid."""
+    h = list(clip.heights)
+    h[REACTOR] = height
+    return tuple(h)
+
+
 def run_methods(test: list[Clip], train: list[Clip], model: Path | None, budget: Budget, log=print) -> list[dict]:
     """-> rows {method, setting, samples, ms_per_plan, note}."""
     from ..planner.train import text_table
@@ -161,18 +169,33 @@ def run_methods(test: list[Clip], train: list[Clip], model: Path | None, budget:
     for setting in SETTINGS:
         rows.append({"method": "Mirror", "setting": setting, "samples": mirror, "ms_per_plan": None,
                      "note": "ignores the prompt: both settings are the same motion"})
+    kinematic = {}
     if model is not None:
         from ..planner.react import Planner
 
         planner = Planner(model, seed=budget.seed)
         latency = planner_latency(model)
         for setting in SETTINGS:
+            kinematic[setting] = rollout(planner, test, budget, setting)
             rows.append({"method": "Human-X planner (kinematic)", "setting": setting,
-                         "samples": rollout(planner, test, budget, setting), "ms_per_plan": latency[setting]})
+                         "samples": kinematic[setting], "ms_per_plan": latency[setting]})
         log(f"planner rollouts done ({len(test)} clips x 2 settings)")
+    policy = Path(budget.policy) if budget.policy else None
     for setting in SETTINGS:
-        rows.append({"method": "Human-X planner + tracking policy (physics)", "setting": setting, "samples": None,
-                     "ms_per_plan": None, "note": POLICY_NOTE})
+        row = {"method": "Human-X planner + tracking policy (physics)", "setting": setting, "samples": None,
+               "ms_per_plan": None, "note": POLICY_NOTE}
+        if policy is not None and policy.is_file() and setting in kinematic:
+            from ..policy.evaluate import physics_reactors
+
+            t0 = time.perf_counter()
+            ks = kinematic[setting]
+            sims, up, height = physics_reactors([k.clip for k in ks], [k.reactor for k in ks], policy)
+            row.update(samples=[Sample(replace(k.clip, heights=_with_reactor_height(k.clip, height)), x, k.prompt)
+                                for k, x in zip(ks, sims)],
+                       ms_per_plan=latency[setting],
+                       note=f"{policy.name}, no root assist, actor collisions on; stayed up in {sum(up)} of {len(up)} clips")
+            log(f"physics rollouts ({setting}): {sum(up)}/{len(up)} stayed up ({time.perf_counter() - t0:.0f} s)")
+        rows.append(row)
     return rows
 
 
@@ -220,7 +243,9 @@ def markdown_table(rows: list[dict]) -> str:
         vals = {**r["metrics"], "ms_per_plan": r.get("ms_per_plan")}
         cells = ["–" if vals.get(k) is None else f"{vals[k]:.{n}f}" for k, _, n in COLUMNS]
         lines.append(f"| {r['method']} | {r['setting']} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    notes = [f"- {r['method']}, {r['setting']}: {r['note']}" for r in rows
+             if r.get("metrics") is not None and r.get("note") and "physics" in r["method"]]
+    return "\n".join(lines) + "\n" + ("\n" + "\n".join(notes) + "\n" if notes else "")
 
 
 def update_doc(doc: Path, name: str, body: str) -> bool:

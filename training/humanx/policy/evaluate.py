@@ -154,7 +154,8 @@ def disable_actor_collisions(model: mujoco.MjModel) -> int:
 # --- rollouts ------------------------------------------------------------------------------
 
 
-def rollout(spec: PolicySpec, refs: ReferenceSet, act: Act, assist: float, envs: int) -> tuple[list[np.ndarray], np.ndarray]:
+def rollout(spec: PolicySpec, refs: ReferenceSet, act: Act, assist: float, envs: int,
+            actor_collisions: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
     """Every clip of refs tracked from its first frame to its end -> joint positions (T_c, 22, 3) per clip (MuJoCo
     world; frame 0 the start state) and whether MuJoCo reported an unstable step (bad qacc) in each."""
     order = np.argsort(refs.lengths, kind="stable")
@@ -164,7 +165,8 @@ def rollout(spec: PolicySpec, refs: ReferenceSet, act: Act, assist: float, envs:
         batch = order[b : b + envs]
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=len(batch), assist=assist, actor_noise=0.0, mismatch_prob=0.0,
                                                 auto_reset=False))
-        disable_actor_collisions(env.model)
+        if not actor_collisions:
+            disable_actor_collisions(env.model)
         env.start_at(batch)
         length = int(refs.lengths[batch].max())
         pos = np.empty((len(batch), length) + refs.pos.shape[1:])
@@ -367,3 +369,25 @@ def describe(result: dict, command: str) -> str:
         f"convention); \"all\": over every clip to its end, falls included. IV: every {meta['budget']['iv_every']}th "
         f"frame of every clip.\n\n"
     )
+
+
+# --- planner + policy: the main table's physics rows -------------------------------------------
+
+
+def physics_reactors(clips: list[Clip], reactors: list[np.ndarray], policy_path: Path, envs: int = 16,
+                     xml: Path | None = None) -> tuple[list[np.ndarray], list[bool], float]:
+    """Kinematic reactors (T, 22, 3) Y-up, one per clip, tracked in MuJoCo by the policy (no assist, actor
+    collisions on: this is the page's physics) -> the simulated reactor joints (Y-up, on the sim body),
+    whether each stayed up, and the sim body's height."""
+    from ..cli import MODELS_DIR
+    from .rollouts import reference_clip
+
+    xml = Path(xml or MODELS_DIR / "humanoid.xml")
+    spec = policy_spec(xml, policy_path)
+    act = onnx_policy(policy_path, spec)
+    refs_clips = [reference_clip(c, r, None, "planner")[0] for c, r in zip(clips, reactors)]
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(str(xml)), spec, refs_clips)
+    trajs, unstable = rollout(spec, refs, act, 0.0, envs, actor_collisions=True)
+    head, fall = spec.joint_names.index("head"), EnvConfig.fall_head_frac * spec.height
+    up = [bool(not u and (t[:, head, 2] >= fall).all()) for t, u in zip(trajs, unstable)]
+    return [axes.from_mujoco(t).astype(np.float32) for t in trajs], up, spec.height

@@ -12,7 +12,7 @@ replays it on MuJoCo WASM and compares step by step.
 The actions track the clip's own hinge angles plus noise, with no assist, while
 the clip's actor pushes: the reactor is shoved, stumbles and falls, a trajectory
 full of foot, floor and reactor-actor contacts, where two engine builds part
-first. Measured (docs/policy/groundwork.md): the two engines are not bitwise
+first. Measured (docs/policy/README.md): the two engines are not bitwise
 equal; the difference starts at rounding level and grows through the contacts.
 """
 

@@ -35,6 +35,20 @@ def angles_from_positions(positions: np.ndarray, height: float) -> tuple[np.ndar
     return angles, positions[:, 0].astype(np.float64), local[:, 0]
 
 
+def reference_clip(clip: Clip, reactor: np.ndarray, prompt: str | None, source: str) -> tuple[Clip, float]:
+    """`clip` with its reactor replaced by `reactor` (T, 22, 3) as angles (the actor untouched); and the
+    angle conversion's mean FK error (m)."""
+    angles, root_pos, root_rot = angles_from_positions(reactor, clip.heights[REACTOR])
+    skel = make_skeleton(round(float(clip.heights[REACTOR]), 2))
+    fk, _ = forward_kinematics(skel, root_pos, root_rot, angles)
+    pos, ang, rp, rr = (np.array(x, copy=True) for x in (clip.positions, clip.angles, clip.root_pos, clip.root_rot))
+    pos[:, REACTOR], ang[:, REACTOR], rp[:, REACTOR], rr[:, REACTOR] = fk, angles, root_pos, root_rot
+    out = Clip(positions=pos.astype(np.float32), texts=[prompt] if prompt else [], kind=clip.kind, source=source,
+               heights=clip.heights, angles=ang.astype(np.float32), root_pos=rp.astype(np.float32),
+               root_rot=rr.astype(np.float32), meta={**clip.meta, "rollout_of": clip.kind, "prompt": prompt or ""})
+    return out, float(np.linalg.norm(fk - reactor, axis=-1).mean())
+
+
 def rollout_clips(planner_path: Path, clips: list[Clip], stride: int = 10, prompted: float = 0.5, seed: int = 0,
                   progress: bool = True) -> tuple[list[Clip], dict]:
     """One planner roll-out per clip; returns the clips and the mean FK error of the angle conversion (m)."""
@@ -43,16 +57,8 @@ def rollout_clips(planner_path: Path, clips: list[Clip], stride: int = 10, promp
     out, fk_err = [], []
     for c in tqdm(clips, desc="planner roll-outs", disable=not progress):
         prompt = c.texts[0] if c.texts and rng.random() < prompted else None
-        reactor = react(planner, c, prompt, stride, start="clip")
-        angles, root_pos, root_rot = angles_from_positions(reactor, c.heights[REACTOR])
-        skel = make_skeleton(round(float(c.heights[REACTOR]), 2))
-        fk, _ = forward_kinematics(skel, root_pos, root_rot, angles)
-        fk_err.append(float(np.linalg.norm(fk - reactor, axis=-1).mean()))
-        pos, ang, rp, rr = (np.array(x, copy=True) for x in (c.positions, c.angles, c.root_pos, c.root_rot))
-        pos[:, REACTOR], ang[:, REACTOR], rp[:, REACTOR], rr[:, REACTOR] = fk, angles, root_pos, root_rot
-        out.append(Clip(positions=pos.astype(np.float32), texts=[prompt] if prompt else [], kind=c.kind,
-                        source="planner-rollout", heights=c.heights, angles=ang.astype(np.float32),
-                        root_pos=rp.astype(np.float32), root_rot=rr.astype(np.float32),
-                        meta={**c.meta, "rollout_of": c.kind, "prompt": prompt or ""}))
+        ref, err = reference_clip(c, react(planner, c, prompt, stride, start="clip"), prompt, "planner-rollout")
+        out.append(ref)
+        fk_err.append(err)
     return out, {"clips": len(out), "fk_error_m": float(np.mean(fk_err)) if fk_err else 0.0,
                  "planner": str(planner_path), "stride": stride, "prompted_share": prompted, "seed": seed}
