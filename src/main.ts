@@ -13,7 +13,7 @@
 
 import './ui/ui.css';
 import * as THREE from 'three';
-import { fetchModelFiles, fetchPolicyFiles, PhysicsClient, PhysicsLoadError } from './physics/client';
+import { fetchModelFiles, fetchPolicyFiles, PhysicsClient, PhysicsLoadError, type PolicyStatus } from './physics/client';
 import { FileError } from './core/errors';
 import { POSE } from './core/protocol';
 import { parseBodyGeoms, type GeomSpec } from './scene/geoms';
@@ -158,10 +158,12 @@ async function boot(): Promise<void> {
   physics.on('restart', (e) => notices.show(`Physics worker stopped (${e.reason}); restarting…`, 'warn'));
   physics.on('ready', (e) => e.restarts > 0 && notices.show(`Physics resumed (restart ${e.restarts})`));
   physics.on('error', (e) => fatal(e));
-  physics.on('policy', (p) => {
+  const showPolicy = (p: PolicyStatus) => {
     if (p.state === 'ready') notices.show('Tracking policy loaded: the reactor balances itself, no root assist');
     else if (p.state === 'error') notices.show(`${p.file}: ${p.reason}: PD tracking with the root assist instead`, 'warn');
-  });
+  };
+  showPolicy(physics.policy); // the first worker reports its policy before create() resolves
+  physics.on('policy', showPolicy);
 
   const pose = restPose(skel);
   const actorJoints = new Float64Array(skel.nJoints * 3);
