@@ -159,7 +159,10 @@ async function boot(): Promise<void> {
   physics.on('ready', (e) => e.restarts > 0 && notices.show(`Physics resumed (restart ${e.restarts})`));
   physics.on('error', (e) => fatal(e));
   const showPolicy = (p: PolicyStatus) => {
-    if (p.state === 'ready') notices.show('Tracking policy loaded: the reactor balances itself, no root assist');
+    if (p.state === 'ready')
+      notices.show(physics.getSettings().tracker === 'policy'
+        ? 'Tracking policy loaded: the reactor balances itself, no root assist'
+        : 'Tracking policy loaded: switch the HUD\'s tracker to "policy" to let it drive (no root assist)');
     else if (p.state === 'error') notices.show(`${p.file}: ${p.reason}: PD tracking with the root assist instead`, 'warn');
   };
   showPolicy(physics.policy); // the first worker reports its policy before create() resolves

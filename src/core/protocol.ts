@@ -258,6 +258,7 @@ export interface PhysicsSettings {
   /**
    * 'policy': the tracking policy drives the reactor with no root assist (when policy.onnx
    * loaded; until then, and without one, PD + assist); 'pd': PD tracking + the root assist.
+   * `?tracker=policy|pd` and the HUD switch set it.
    */
   tracker: Tracker;
 }
@@ -278,7 +279,9 @@ export const DEFAULT_SETTINGS: PhysicsSettings = {
   assistMaxTorque: 250,
   paused: false,
   timeScale: 1,
-  tracker: 'policy',
+  // PD + assist until the shipped policy passes the quality gate (tests/e2e/policy.test.mjs: 60 s of
+  // puppeting without a fall; docs/policy/README.md): today it falls within seconds on the page's plans.
+  tracker: 'pd',
 };
 
 /** main → worker */
