@@ -8,6 +8,7 @@
 //   npm run bench               ~2 min: 60 s scenario
 //   npm run bench -- --long     adds the JS heap after 10 min
 //   HUMANX_SKIP_BUILD=1 ...     reuse an existing dist/
+//   HUMANX_TRACKER=policy ...   the scenario with the tracking policy instead of the page's default tracker
 import { readFileSync, writeFileSync, existsSync } from 'node:fs';
 import { cpus } from 'node:os';
 import { join } from 'node:path';
@@ -122,7 +123,8 @@ const server = await serve();
 const browser = await launch();
 try {
   const first = await firstReaction(browser, server.url, 'shake my hand');
-  const { page, problems, readyError } = await open(browser, server.url, { width: 960, height: 540 });
+  const tracker = process.env.HUMANX_TRACKER ? `?tracker=${process.env.HUMANX_TRACKER}` : '';
+  const { page, problems, readyError } = await open(browser, server.url + tracker, { width: 960, height: 540 });
   if (readyError) throw new Error(`page did not start: ${readyError}`);
   const cdp = await page.context().newCDPSession(page);
   await cdp.send('Performance.enable');
