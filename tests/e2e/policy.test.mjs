@@ -42,7 +42,8 @@ test('the shipped policy loads and drives the reactor without assist; the HUD sw
   const on = await until(page, (s) => s.tracker.active === 'policy', null, { what: 'the policy to drive' });
   assert.equal(on.tracker.assistForce, 0);
   assert.ok(on.tracker.policyMs > 0, 'the policy reports its ms');
-  assert.match(await page.textContent('.hud'), /policy \d/);
+  // the HUD refreshes 4 times a second
+  await page.waitForFunction(() => /policy \d/.test(document.querySelector('.hud').textContent), null, { timeout: 5000 });
   await page.selectOption('select[aria-label="tracker"]', 'pd');
   await until(page, (s) => s.tracker.active === 'pd', null, { what: 'PD + assist to take over' });
   assert.equal((await page.evaluate(() => window.humanx.settings())).tracker, 'pd');
