@@ -81,6 +81,8 @@ export class Simulation {
   private readonly actorBody: Int32Array;
   private readonly actorMocap: Int32Array;
   private readonly pelvis: number;
+  /** the reactor's head body (the fall line is on its height) */
+  private readonly headBody: number;
   /** per geom: 1 floor, 2 reactor, 3 actor, 0 other */
   private readonly geomOwner: Int8Array;
   private readonly floorHalfSize: number;
@@ -169,6 +171,7 @@ export class Simulation {
       return mid;
     });
     this.pelvis = this.reactorBody[0];
+    this.headBody = this.reactorBody[Math.max(0, s.jointNames.indexOf('head'))];
     const floor = id(OBJ.mjOBJ_GEOM.value, 'floor', 'geom');
     this.floorHalfSize = Math.min(m.geom_size[3 * floor], m.geom_size[3 * floor + 1]);
     const isActor = new Set(this.actorBody);
@@ -360,7 +363,7 @@ export class Simulation {
     this.policy = null;
   }
 
-  /** The attached policy's inputs for the step begun (null without a policy, or before enough history). */
+  /** The attached policy's inputs for the step begun by beginStep (null without a policy). */
   policyInputs(): PolicyInputs | null {
     return this.policy ? this.policy.inputs : null;
   }
@@ -631,8 +634,7 @@ export class Simulation {
    */
   private fallen(): string {
     if (!this.policy || !this.policyActive) return (this.fallenFor = 0), '';
-    const head = this.reactorBody[this.skeleton.jointNames.indexOf('head')];
-    const down = this.data.xpos[3 * head + 2] < this.policy.spec.fallHeight;
+    const down = this.data.xpos[3 * this.headBody + 2] < this.policy.spec.fallHeight;
     this.fallenFor = down ? this.fallenFor + this.controlDt : 0;
     return this.fallenFor >= FALLEN_RESET_S ? 'fell' : '';
   }

@@ -70,7 +70,7 @@ async function controlStep(s: Simulation): Promise<void> {
     }
     s.policyMs = performance.now() - t0;
   }
-  const r = s.finishStep(actions, reset ?? undefined);
+  const r = s.finishStep(actions, reset);
   publish();
   if (r.reset) reportReset(r.reset);
 }
