@@ -18,7 +18,8 @@ import pytest
 from onnx import TensorProto, helper
 
 from humanx.cli import MODELS_DIR, main
-from humanx.data.clip import ACTOR, Clip, load_clips, save_clips
+from humanx.data.clip import ACTOR, Clip, save_clips
+from humanx.data.procedural import generate_clip
 from humanx.policy.evaluate import (
     METHODS, OURS, PD, PHC, PolicyBudget, PolicyError, disable_actor_collisions, evaluate_policies, markdown_table,
 )
@@ -26,7 +27,6 @@ from humanx.policy.ppo import PPOConfig, smoke
 from humanx.policy.spec import load_spec
 
 XML = MODELS_DIR / "humanoid.xml"
-TEST = Path(__file__).resolve().parents[2] / "data" / "procedural" / "test.npz"
 KINDS = ("point", "talk", "idle")  # standing reactions
 FRAMES = 90
 
@@ -40,12 +40,8 @@ def _cut(c: Clip, frames: int, shift=(0.0, 0.0, 0.0)) -> Clip:
 
 @pytest.fixture(scope="module")
 def clips() -> list[Clip]:
-    if not TEST.is_file():
-        pytest.skip(f"{TEST}: run `humanx data --out data/procedural --hours 2`")
-    by_kind = {}
-    for c in load_clips(TEST):
-        by_kind.setdefault(c.kind, c)
-    return [_cut(by_kind[k], FRAMES) for k in KINDS]
+    # generated here (seeds of the test split's style), so CI needs no data set on disk
+    return [_cut(generate_clip(k, 2_000_002 + i), FRAMES) for i, k in enumerate(KINDS)]
 
 
 @pytest.fixture(scope="module")
