@@ -321,7 +321,9 @@ export type ToWorker =
   /** fault injection for tests: 'throw' raises an uncaught error, 'hang' stops the event loop */
   | { type: 'debug-crash'; mode?: 'throw' | 'hang' }
   /** fault injection for tests: writes NaN into the reactor's qvel */
-  | { type: 'debug-nan' };
+  | { type: 'debug-nan' }
+  /** to a standby worker: start loading the policy now, so that a restart does not wait for it */
+  | { type: 'preload-policy'; policy: PolicyFiles };
 
 /** worker → main */
 export type FromWorker =

@@ -302,7 +302,10 @@ export class PhysicsClient {
           this.lastBeat = Atomics.load(this.stateView.header, HEADER.HEARTBEAT);
           for (const r of this.references) worker.postMessage({ ...r, frames: r.frames.slice() });
           if (this.actorPlan) worker.postMessage({ ...this.actorPlan, joints: this.actorPlan.joints.slice() });
-          if (this.opts.standby ?? true) this.spare = this.spawn();
+          if (this.opts.standby ?? true) {
+            this.spare = this.spawn();
+            if (this.opts.policy) this.spare.postMessage({ type: 'preload-policy', policy: this.opts.policy } satisfies ToWorker);
+          }
           this.emit('ready', { restarts: this.restarts, timestep: m.timestep, substeps: m.substeps, fps: m.fps });
           resolve();
         } else if (m.type === 'error') {

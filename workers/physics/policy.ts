@@ -171,6 +171,11 @@ export class Policy {
     return p;
   }
 
+  /** The same session under the full spec (a standby makes the session before it can check the spec). */
+  withSpec(spec: PolicySpec): Policy {
+    return new Policy(spec, this.session, this.input);
+  }
+
   /** Mean actions (deterministic) for one observation. */
   async act(obs: Float32Array): Promise<Float32Array> {
     const feeds = { [this.input]: new ort.Tensor('float32', obs, [1, obs.length]) };

@@ -35,6 +35,8 @@ let budget = 0;
 let lastTick = 0;
 /** the tracking policy once loaded, and its observation buffer */
 let policy: Policy | null = null;
+/** a standby worker's policy session, made before it is needed (ort's WASM start takes a while) */
+let preloaded: Promise<Policy | PolicyError> | null = null;
 let obs: Float32Array = new Float32Array(0);
 
 function publish(): void {
@@ -109,7 +111,8 @@ async function tick(): Promise<void> {
 async function loadPolicy(files: NonNullable<Extract<ToWorker, { type: 'init' }>['policy']>, s: Simulation): Promise<void> {
   try {
     const spec = parsePolicySpec(files.sidecar, files.sidecarFile, s.skeleton, s.actuatorNames(), s.skeleton.fps);
-    const p = await Policy.load(files.model, files.modelFile, spec);
+    const early = preloaded && (await preloaded);
+    const p = early instanceof Policy ? early.withSpec(spec) : await Policy.load(files.model, files.modelFile, spec);
     s.attachPolicy(spec);
     obs = new Float32Array(spec.obsSize);
     policy = p;
@@ -118,6 +121,18 @@ async function loadPolicy(files: NonNullable<Extract<ToWorker, { type: 'init' }>
     const err = e instanceof PolicyError ? e : new PolicyError(files.modelFile, (e as Error).message ?? String(e));
     post({ type: 'policy', ok: false, file: err.file, reason: err.problem });
   }
+}
+
+/**
+ * The ONNX session alone (its spec is checked against the model at init): a standby that
+ * already has it takes over from a crashed worker in milliseconds.
+ */
+function preloadPolicy(files: NonNullable<Extract<ToWorker, { type: 'init' }>['policy']>): void {
+  const j = files.sidecar as { observation?: { size?: number }; action?: { actuators?: unknown[] } };
+  const size = j.observation?.size, nu = j.action?.actuators?.length;
+  if (typeof size !== 'number' || typeof nu !== 'number') return;
+  const loose = { obsSize: size, ctrlLow: new Float64Array(nu) } as Parameters<typeof Policy.load>[2];
+  preloaded = Policy.load(files.model, files.modelFile, loose).catch((e) => e as PolicyError);
 }
 
 /** A policy that failed mid-run: PD + assist from now on, and the page is told. */
@@ -176,6 +191,10 @@ scope.addEventListener('message', (ev: MessageEvent<ToWorker>) => {
   const m = ev.data;
   if (m.type === 'init') {
     void init(m);
+    return;
+  }
+  if (m.type === 'preload-policy') {
+    preloadPolicy(m.policy);
     return;
   }
   if (m.type === 'debug-crash') {
