@@ -110,7 +110,7 @@ export class Simulation {
   /** pelvis ground position (MuJoCo x, y) and heading at the start of the last good control step */
   private readonly lastGround: Vec3 = [0, 0, 0];
   /** with a policy attached: its inputs, kept current by beginStep, and a scratch MjData for the reference's FK */
-  private policy: { spec: PolicySpec; inputs: PolicyInputs; fk: MjData; frame: Float64Array; filled: number } | null = null;
+  private policy: { spec: PolicySpec; inputs: PolicyInputs; fk: MjData; frame: Float64Array; primed: boolean } | null = null;
   /** per MuJoCo actuator id: the hinge (skeleton dof index) it drives */
   private readonly actHinge: Int32Array;
   /** the start of the control step begun by beginStep (performance.now()) */
@@ -355,7 +355,7 @@ export class Simulation {
     if (spec.nJoints !== this.skeleton.nJoints || spec.ctrlLow.length !== this.model.nu)
       throw new Error('policy spec does not fit this model');
     const fk = new this.mj.MjData(this.model);
-    this.policy = { spec, inputs: createPolicyInputs(spec), fk, frame: new Float64Array(this.refSize), filled: 0 };
+    this.policy = { spec, inputs: createPolicyInputs(spec), fk, frame: new Float64Array(this.refSize), primed: false };
   }
 
   detachPolicy(): void {
@@ -394,15 +394,7 @@ export class Simulation {
     for (let k = 1; k <= sp.refFrames; k++) {
       if (!this.sampleReference(this.simTime + k * this.controlDt, f, true)) {
         // idle: standing in the default pose at the anchor
-        const [ax, ay, h] = this.idleAnchor;
-        fk.qpos[q] = ax;
-        fk.qpos[q + 1] = ay;
-        fk.qpos[q + 2] = this.standHeight;
-        fk.qpos[q + 3] = Math.cos(h / 2);
-        fk.qpos[q + 4] = 0;
-        fk.qpos[q + 5] = 0;
-        fk.qpos[q + 6] = Math.sin(h / 2);
-        for (let i = 0; i < this.nH; i++) fk.qpos[this.hingeQpos[i]] = this.skeleton.defaultPose[i];
+        this.writeStandingQpos(fk.qpos, this.idleAnchor[0], this.idleAnchor[1], this.idleAnchor[2]);
       } else {
         toMujoco(f, 0, fk.qpos, q);
         quatToMujoco(f, 3, fk.qpos, q + 3);
@@ -429,12 +421,12 @@ export class Simulation {
         toMujoco(p, 0, plan, last + 3 * i);
       }
     } else plan.set(real.subarray(last, last + row), last);
-    if (P.filled === 0)
+    if (!P.primed)
       for (let t = 0; t < T - 1; t++) {
         real.copyWithin(t * row, last, last + row);
         plan.copyWithin(t * row, last, last + row);
       }
-    P.filled = Math.min(T, P.filled + 1);
+    P.primed = true;
   }
   /** Resets the reactor standing where it is; reason is reported as given. */
   reset(reason = 'request'): string {
@@ -593,21 +585,25 @@ export class Simulation {
     return s.rest[1] - (Number.isFinite(drop) ? drop : 0);
   }
 
+  /** Writes the reactor standing in the default pose at ground (x, y, heading) into a qpos. */
+  private writeStandingQpos(qpos: Float64Array, x: number, y: number, heading: number): void {
+    const q = this.rootQpos;
+    qpos[q] = x;
+    qpos[q + 1] = y;
+    qpos[q + 2] = this.standHeight;
+    // heading-only rotation about MuJoCo's up (z)
+    qpos[q + 3] = Math.cos(heading / 2);
+    qpos[q + 4] = 0;
+    qpos[q + 5] = 0;
+    qpos[q + 6] = Math.sin(heading / 2);
+    for (let k = 0; k < this.nH; k++) qpos[this.hingeQpos[k]] = this.skeleton.defaultPose[k];
+  }
+
   /** Puts the reactor standing in the default pose at ground (x, y, heading), at rest. */
   private standAt(g: Vec3): void {
-    const d = this.data, q = this.rootQpos, v = this.rootDof, s = this.skeleton;
-    d.qpos[q] = g[0];
-    d.qpos[q + 1] = g[1];
-    d.qpos[q + 2] = this.standHeight;
-    // heading-only rotation about MuJoCo's up (z)
-    d.qpos[q + 3] = Math.cos(g[2] / 2);
-    d.qpos[q + 4] = 0;
-    d.qpos[q + 5] = 0;
-    d.qpos[q + 6] = Math.sin(g[2] / 2);
-    for (let k = 0; k < this.nH; k++) {
-      d.qpos[this.hingeQpos[k]] = s.defaultPose[k];
-      d.ctrl[this.hingeAct[k]] = s.defaultPose[k];
-    }
+    const d = this.data;
+    this.writeStandingQpos(d.qpos, g[0], g[1], g[2]);
+    for (let k = 0; k < this.nH; k++) d.ctrl[this.hingeAct[k]] = this.skeleton.defaultPose[k];
     for (let i = 0; i < this.model.nv; i++) d.qvel[i] = 0;
     for (let i = 0; i < d.qacc_warmstart.length; i++) d.qacc_warmstart[i] = 0;
     for (let i = 0; i < d.xfrc_applied.length; i++) d.xfrc_applied[i] = 0;
@@ -694,7 +690,7 @@ export class Simulation {
         this.refT0 += behind / fps;
       }
     } else {
-      if (this.hadReference || (n > 0 && u > n - 1)) {
+      if (this.hadReference) {
         // the plan ran out: stand where it ended
         const d = this.data, q = this.rootQpos;
         this.setIdleAnchor(d.qpos[q], d.qpos[q + 1], this.heading());
