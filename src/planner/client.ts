@@ -1,6 +1,7 @@
 /**
  * Main-thread side of the planner: keeps the last H frames of both people (the
- * SIMULATED reactor and the actor as the physics saw them), asks the planner
+ * SIMULATED reactor — held to its own plan while the body tracks it, see history.ts —
+ * and the actor as the physics saw them), asks the planner
  * worker for a plan every `stride` frames, and hands the reactor's part to the
  * physics as its reference, cross-faded from what it was following.
  *
@@ -16,6 +17,7 @@
 import type { PhysicsState } from '../core/protocol';
 import type { Skeleton } from '../core/skeleton';
 import { blendPlans, type TimedReference } from './blend';
+import { trustPlan } from './history';
 import type { Backend, FromPlanner, ToPlanner } from './protocol';
 import { parseSidecarText, type PlannerSidecar, SidecarError } from './sidecar';
 import { FileError, fetchOrFail } from '../core/errors';
@@ -77,6 +79,8 @@ export interface PlannerSettings {
   silenceTimeoutMs: number;
   /** off: the reactor stands idle, no plans are made */
   enabled: boolean;
+  /** m: the reactor's history is its own plan while the simulated body stays this close to it (history.ts); 0: always the simulated body */
+  historyDeadband: number;
 }
 
 /** One plan as the reactor follows it. */
@@ -139,6 +143,8 @@ export class PlannerClient {
   readonly planMs: number[] = [];
   readonly ageAtUse: number[] = [];
   plansMade = 0;
+  /** weight of the simulated body in the last history frame (history.ts): 0 = the plan, 1 = the simulated body */
+  simWeight = 1;
 
   private settings: PlannerSettings;
   private worker: WorkerLike | null = null;
@@ -168,7 +174,7 @@ export class PlannerClient {
 
   constructor(private readonly opts: PlannerClientOptions) {
     const sc = (this.sidecar = opts.sidecar), skel = opts.skeleton;
-    this.settings = { stride: sc.strideDefault, fade: 5, planTimeoutMs: 3000, silenceTimeoutMs: 600, enabled: true, ...opts.settings };
+    this.settings = { stride: sc.strideDefault, fade: 5, planTimeoutMs: 3000, silenceTimeoutMs: 600, enabled: true, historyDeadband: 0.1, ...opts.settings };
     this.steps = sc.steps;
     this.stride = this.settings.stride;
     this.frame = 2 * skel.nJoints * 3;
@@ -274,10 +280,23 @@ export class PlannerClient {
     frame.set(s.actorJoints, sidecar.people.actor * J3);
     frame.set(s.reactorJoints, sidecar.people.reactor * J3);
     if (!frame.every(Number.isFinite)) return;
+    const planned = this.plannedReactor(s.simTime);
+    if (planned) this.simWeight = trustPlan(frame.subarray(sidecar.people.reactor * J3, (sidecar.people.reactor + 1) * J3), planned, this.settings.historyDeadband);
+    else this.simWeight = 1;
     n = Math.min(n, H);
     this.history.copyWithin(0, n * f);
     for (let i = H - n; i < H; i++) this.history.set(frame, i * f);
     this.filled = Math.min(H, this.filled + n);
+  }
+
+  /** The followed plan's reactor joints (J × 3) at sim time t, or null outside it. */
+  private plannedReactor(t: number): Float64Array | null {
+    const p = this.plan, sc = this.sidecar;
+    if (!p) return null;
+    const i = Math.round((t - p.histEnd) * sc.fps) - 1, J3 = this.opts.skeleton.nJoints * 3, P = Object.keys(sc.people).length;
+    if (i < 0 || i >= sc.future) return null;
+    const at = (i * P + sc.people.reactor) * J3;
+    return p.future.subarray(at, at + J3);
   }
 
   private start(): void {
