@@ -246,3 +246,23 @@ def test_offline_reaction_covers_the_actor(exported, clips):
     assert np.abs(reactor[20:] - reactor[19]).max() > 1e-3  # it planned something, not a frozen copy
     standing = react(planner, clip, stride=25, start="standing")
     assert standing.shape == reactor.shape
+
+
+def test_standing_start_is_the_default_pose_facing_the_actor(clips):
+    """The reactor handed to the planner for an actor-only motion stands as the page's idle reactor does:
+    arms down (not the T-pose of the rest offsets), feet on the floor, 1 m in front of the actor, facing it."""
+    from humanx.planner.react import standing_reactor
+
+    actor = clips[0].positions[:, 0]
+    r = standing_reactor(actor, 5)
+    assert r.shape == (5, 22, 3) and np.array_equal(r[0], r[4])
+    j = {n: i for i, n in enumerate(JOINT_NAMES)}
+    for side in ("left", "right"):
+        assert r[0, j[f"{side}_wrist"], 1] < r[0, j[f"{side}_shoulder"], 1] - 0.3  # arms hang
+    assert abs(r[0, :, 1].min() - make_skeleton(1.70).rest[:, 1].min()) < 1e-6  # feet as low as at rest
+    gap = r[0, 0, [0, 2]] - actor[0, 0, [0, 2]]
+    assert abs(np.linalg.norm(gap) - 1.0) < 1e-6
+    to_actor = -gap / np.linalg.norm(gap)
+    left_to_right = r[0, j["right_hip"], [0, 2]] - r[0, j["left_hip"], [0, 2]]
+    facing = np.array([left_to_right[1], -left_to_right[0]])  # Y-up, the body's left +X at yaw 0: left→right (-1, 0) is forward (0, 1)
+    assert facing @ to_actor > 0.9 * np.linalg.norm(facing)

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from ..body import JOINT_NAMES, make_skeleton
+from ..body.skeleton import forward_kinematics
 from ..data.clip import ACTOR, FPS, REACTOR, Clip, DataError
 from . import representation as R
 from .diffusion import Diffusion
@@ -53,16 +54,20 @@ class Planner:
 
 
 def standing_reactor(actor: np.ndarray, frames: int, distance: float = 1.0) -> np.ndarray:
-    """A rest-pose body `distance` metres in front of the actor's first pose, facing it."""
+    """A body standing in the default pose (arms down, as the page's idle reactor), `distance` metres in
+    front of the actor's first pose, facing it. (The rest pose is a T-pose: a planner handed one starts
+    every reaction from raised arms.)"""
     skel = make_skeleton(1.70)
+    stand, _ = forward_kinematics(skel, np.zeros(3), np.eye(3), skel.default_pose)
+    stand[:, 1] += skel.rest[:, 1].min() - stand[:, 1].min()  # feet as low as the rest pose's
     a = torch.from_numpy(actor[0]).float()
     yaw = float(R.heading(a))
     fwd = np.array([np.sin(yaw), 0.0, np.cos(yaw)])
     c, s = np.cos(yaw + np.pi), np.sin(yaw + np.pi)
     rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-    rest = (skel.rest - skel.rest[0]) @ rot.T
-    pelvis = np.array([actor[0, 0, 0], skel.rest[0, 1], actor[0, 0, 2]]) + distance * fwd
-    return np.repeat((rest + pelvis)[None], frames, 0).astype(np.float32)
+    body = (stand - stand[0]) @ rot.T
+    pelvis = np.array([actor[0, 0, 0], stand[0, 1], actor[0, 0, 2]]) + distance * fwd
+    return np.repeat((body + pelvis)[None], frames, 0).astype(np.float32)
 
 
 def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int = 10, start: str = "clip") -> np.ndarray:
