@@ -296,7 +296,7 @@ async function boot(): Promise<void> {
     },
     policy: () => physics.policy,
     settings: () => physics.getSettings(),
-    resetReactor: () => physics.resetReactor(),
+    resetReactor: (where) => physics.resetReactor(where),
     enterXR: () => xr.enter(),
     exitXR: () => xr.exit(),
     setHeadPose: (pos, quat) => xr.setHeadPose(pos, quat),

@@ -158,7 +158,8 @@ export interface HumanxApi {
   settings(): PhysicsSettings;
   /** the tracking policy: 'none' (no files), 'loading', 'ready' (+ policy.json's training record), 'error' */
   policy(): PolicyStatus;
-  resetReactor(): void;
+  /** stands the reactor up again where it is, or 'home': where it stood when the page started, facing the same way */
+  resetReactor(where?: 'here' | 'home'): void;
   /** XR: start/stop an immersive-vr session (the emulator, with ?xr=emulate) */
   enterXR(): Promise<void>;
   exitXR(): Promise<void>;

@@ -317,7 +317,7 @@ export type ToWorker =
   | { type: 'actor-plan'; joints: Float64Array; t0: number }
   | { type: 'settings'; settings: Partial<PhysicsSettings> }
   /** reset the reactor standing where it is (default pose, zero velocity) */
-  | { type: 'reset' }
+  | { type: 'reset'; home?: boolean }
   /** fault injection for tests: 'throw' raises an uncaught error, 'hang' stops the event loop */
   | { type: 'debug-crash'; mode?: 'throw' | 'hang' }
   /** fault injection for tests: writes NaN into the reactor's qvel */

@@ -223,9 +223,9 @@ export class PhysicsClient {
     return { ...this.settings };
   }
 
-  /** Resets the reactor standing where it is (default pose, zero velocity); a 'reset' event follows. */
-  resetReactor(): void {
-    this.post({ type: 'reset' });
+  /** Resets the reactor standing (default pose, zero velocity) where it is, or at home: where it stood at the start; a 'reset' event follows. */
+  resetReactor(where: 'here' | 'home' = 'here'): void {
+    this.post({ type: 'reset', home: where === 'home' });
   }
 
   /** Test hook: makes the worker die ('throw': uncaught error; 'hang': stuck event loop). */

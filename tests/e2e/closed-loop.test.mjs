@@ -10,8 +10,8 @@
 //  - wave back: the highest reactor wrist above the reactor's head while and after the actor waves;
 //  - calm: the largest horizontal pelvis drift in 10 s with no prompt and a still actor.
 //
-// The three quality tests are a gate the shipped planner does not pass yet (see the
-// README), so `npm test` (CI) skips them and `npm run test:quality` runs them; the
+// The three quality tests are a gate the shipped planner does not pass reliably yet
+// (see the README), so `npm test` (CI) skips them and `npm run test:quality` runs them; the
 // thresholds are the issue's and are not to be loosened to let a weak model through.
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
@@ -52,12 +52,12 @@ async function click(page, section, label) {
   await page.locator(`.prompt-panel .${section} button`, { hasText: new RegExp(`^${label}$`) }).click();
 }
 
-/** Reset the reactor, take the actor back to the puppet standing 1.5 m in front, set a preset by click. */
-async function fresh(page, preset) {
-  await page.evaluate(() => {
+/** Reset the reactor (where it is, or 'home'), take the actor back to the puppet, set a preset by click. */
+async function fresh(page, preset, where = 'here') {
+  await page.evaluate((where) => {
     window.humanx.stopClip();
-    window.humanx.resetReactor();
-  });
+    window.humanx.resetReactor(where);
+  }, where);
   if (preset) {
     await click(page, 'presets', preset);
     await until(page, (s, p) => s.promptState.source === 'preset' && s.prompt.toLowerCase() === p.toLowerCase(), preset, { what: `the preset "${preset}"` });
@@ -151,7 +151,8 @@ describe('closed loop: the planner drives the reactor', () => {
     await until(page, (s) => s.promptState.source === 'none' && s.prompt === '', null, { what: 'the prompt to clear' });
     await page.evaluate(() => window.humanx.walkTo(0, 1.5));
     await until(page, (s) => s.walkTarget === null && s.actorSource === 'puppet', null, { timeout: 20_000, what: 'the actor to stand still' });
-    await fresh(page, null);
+    // where the page starts: facing the actor 1.5 m away (after the other tests it may stand anywhere)
+    await fresh(page, null, 'home');
     const tr = await trace(page, { seconds: CALM_S });
     const p0 = tr[0].r[J.pelvis];
     const drift = Math.max(...tr.map((f) => flat(f.r[J.pelvis], p0)));
@@ -160,6 +161,7 @@ describe('closed loop: the planner drives the reactor', () => {
     const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
     console.log(`calm: largest pelvis drift ${drift.toFixed(3)} m in ${(tr.at(-1).t - tr[0].t).toFixed(1)} s over ${plans} plans; lowest head ${minHead.toFixed(2)} m`);
     assert.ok(actorMoved < 0.02, `the actor moved ${actorMoved} m`);
+    assert.ok(flat(tr[0].r[J.pelvis], [0, 0, 0]) < 0.1 && flat(tr[0].a[J.pelvis], tr[0].r[J.pelvis]) > 1.4, 'the reactor stands at home, facing the actor 1.5 m away');
     assert.ok(plans >= 10, `only ${plans} plans in ${CALM_S} s: the planner was not driving the reactor`);
     assert.ok(drift <= DRIFT_M, `the reactor drifted ${drift.toFixed(3)} m`);
   });

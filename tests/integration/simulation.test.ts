@@ -81,7 +81,7 @@ describe('Simulation (MuJoCo WASM)', () => {
     for (let i = 0; i < steps(0.5); i++) sim.step();
     const size = referenceFrameSize(s.nHinges), n = steps(2);
     const frames = new Float64Array(n * size);
-    const p0 = sim.reactorBodyPosition(0);
+    const p0 = sim.reactorBodyPosition(0), foot0 = sim.reactorBodyPosition(J('left_foot'));
     const shoulder = 3 * (J('left_shoulder') - 1);
     for (let f = 0; f < n; f++) {
       const o = f * size, u = Math.min(1, f / steps(1));
@@ -102,6 +102,15 @@ describe('Simulation (MuJoCo WASM)', () => {
     const wrist2 = sim.reactorBodyPosition(J('left_wrist')), sh2 = sim.reactorBodyPosition(J('left_shoulder'));
     expect(sh2[1] - wrist2[1]).toBeGreaterThan(0.3); // back to arms down
     expect(sim.resetCount).toBe(0);
+    // reset where it is: it stays forward; reset home: back where it started, facing the same way
+    sim.reset();
+    expect(sim.reactorBodyPosition(0)[2] - p0[2]).toBeGreaterThan(0.15);
+    sim.reset('request', true);
+    const home = sim.reactorBodyPosition(0), foot = sim.reactorBodyPosition(J('left_foot'));
+    expect(Math.hypot(home[0] - p0[0], home[2] - p0[2])).toBeLessThan(0.05);
+    // the same heading: the left foot sits where it sat relative to the pelvis
+    expect(Math.hypot(foot[0] - home[0] - (foot0[0] - p0[0]), foot[2] - home[2] - (foot0[2] - p0[2]))).toBeLessThan(0.05);
+    expect(sim.resetCount).toBe(2);
     sim.delete();
   });
 

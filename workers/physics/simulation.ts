@@ -109,6 +109,8 @@ export class Simulation {
   private actorPlanT0 = 0;
   /** pelvis ground position (MuJoCo x, y) and heading at the start of the last good control step */
   private readonly lastGround: Vec3 = [0, 0, 0];
+  /** where the reactor stood when the page started (ground x, y, heading) */
+  private readonly home: Vec3 = [0, 0, 0];
   /** with a policy attached: its inputs, kept current by beginStep, and a scratch MjData for the reference's FK */
   private policy: { spec: PolicySpec; inputs: PolicyInputs; fk: MjData; frame: Float64Array; primed: boolean } | null = null;
   /** per MuJoCo actuator id: the hinge (skeleton dof index) it drives */
@@ -193,6 +195,7 @@ export class Simulation {
     this.lastGround[0] = data.qpos[g0];
     this.lastGround[1] = data.qpos[g0 + 1];
     this.lastGround[2] = this.heading();
+    this.home.splice(0, 3, ...this.lastGround);
     this.standAt(this.lastGround);
   }
 
@@ -428,10 +431,11 @@ export class Simulation {
       }
     P.primed = true;
   }
-  /** Resets the reactor standing where it is; reason is reported as given. */
-  reset(reason = 'request'): string {
+  /** Resets the reactor standing where it is (home: where it stood at the start); reason is reported as given. */
+  reset(reason = 'request', home = false): string {
     const d = this.data, q = this.rootQpos;
-    if (Number.isFinite(d.qpos[q]) && Number.isFinite(d.qpos[q + 1])) {
+    if (home) this.lastGround.splice(0, 3, ...this.home);
+    else if (Number.isFinite(d.qpos[q]) && Number.isFinite(d.qpos[q + 1])) {
       this.lastGround[0] = d.qpos[q];
       this.lastGround[1] = d.qpos[q + 1];
       const h = this.heading();

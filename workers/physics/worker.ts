@@ -215,7 +215,7 @@ scope.addEventListener('message', (ev: MessageEvent<ToWorker>) => {
       publish();
       break;
     case 'reset':
-      reportReset(sim.reset('request'));
+      reportReset(sim.reset('request', m.home === true));
       publish();
       break;
     case 'debug-nan':
