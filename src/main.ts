@@ -118,10 +118,14 @@ async function boot(): Promise<void> {
     (m: Mode) => {
       // In the headset the actor's head would sit over the camera.
       if (headBody >= 0) actor.bodies[headBody].visible = m === 'desktop';
-      if (m === 'desktop') notices.show('XR session ended: back to desktop controls');
+      if (m === 'desktop') {
+        xrSource.end();
+        notices.show('XR session ended: back to desktop controls');
+      }
       else notices.show(m === 'xr' ? 'XR session started' : 'Emulated XR session started');
     });
-  const xrSource = new XRSource({ renderer: stage.renderer, rig: stage.xrRig, hand: (s) => xr.hand(s) }, puppet, eyeFromHead(geoms.get('head') ?? []));
+  const xrSource = new XRSource({ renderer: stage.renderer, rig: stage.xrRig, hand: (s) => xr.hand(s), emulatedHead: () => xr.emulatedHead() },
+    puppet, eyeFromHead(geoms.get('head') ?? []));
 
   let fixed: ActorPose | null = null;
   const fixedSource: ActorSource = { kind: 'fixed', update: (_dt, pose) => fixed && copyPose(fixed, pose) };
@@ -186,7 +190,11 @@ async function boot(): Promise<void> {
     stage.frame(pts);
   };
 
-  const tick = () => {
+  // The actor moves on its own clock at the control rate, not per rendered frame: where frames are
+  // slow (a weak GPU; headless Chromium renders 1–2 fps on a busy 2-core box) the physics and the
+  // planner still see a person moving at real speed, not one that jumps once a second in slow motion.
+  let actorMs = 0; // the actor clock's main-thread time since the last frame, counted into that frame's
+  const moveActor = () => {
     const t0 = performance.now();
     const dt = Math.min(0.1, (t0 - last) / 1000);
     last = t0;
@@ -194,6 +202,12 @@ async function boot(): Promise<void> {
     jointPositions(skel, pose, actorJoints);
     bodyPoses(skel, pose, actorJoints, actorBodies);
     physics.setActorPoses(actorBodies);
+    actorMs += performance.now() - t0;
+  };
+
+  const tick = () => {
+    const t0 = performance.now();
+    if (stage.renderer.xr.isPresenting) xrSource.sample(); // the viewer pose is only readable inside an XR frame
     state = physics.read();
     if (finite(state.reactorBodies)) reactor.setPoses(state.reactorBodies);
     actor.setPoses(actorBodies);
@@ -215,13 +229,15 @@ async function boot(): Promise<void> {
       controls.refresh();
     }
     stage.render();
-    frameStats.frame(t0, performance.now() - t0);
+    frameStats.frame(t0, performance.now() - t0 + actorMs);
+    actorMs = 0;
   };
 
   puppet.update(0, pose);
   jointPositions(skel, pose, actorJoints);
   frameBoth();
   stage.renderer.setAnimationLoop(tick);
+  setInterval(moveActor, 1000 / skel.fps);
 
   const vec = (a: ArrayLike<number>, o: number): Vec3 => [a[o], a[o + 1], a[o + 2]];
   const character = (joints: ArrayLike<number>, bodies: ArrayLike<number>) => ({

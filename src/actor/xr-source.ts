@@ -3,6 +3,12 @@
  * the pelvis follows the head over the floor), controllers or tracked hands
  * drive the wrists by IK. Poses come from the current XRFrame, mapped into the
  * world by the XR rig (the user's origin placed where the actor starts).
+ *
+ * The body is updated on the page's actor clock, not per XR frame (see main.ts):
+ * sample() reads the head inside each XR frame; between frames update() uses the
+ * last one, or, on the emulated headset, the emulator's current pose (mapped by
+ * the viewer-to-device relation of the last frame), so that a slow renderer does
+ * not make the person the physics sees move in jumps.
  */
 
 import * as THREE from 'three';
@@ -25,7 +31,11 @@ export interface XRInputs {
   rig: THREE.Object3D;
   /** the grip (or tracked-hand wrist) object of each side, in rig space; null when not tracked */
   hand(side: Side): THREE.Object3D | null;
+  /** the emulated headset's pose as last set (its own space), readable between XR frames; absent on a real headset */
+  emulatedHead?(): { pos: THREE.Vector3; rot: THREE.Quaternion } | null;
 }
+
+const ONE = new THREE.Vector3(1, 1, 1);
 
 export class XRSource implements ActorSource {
   readonly kind = 'xr';
@@ -41,25 +51,47 @@ export class XRSource implements ActorSource {
    */
   constructor(private readonly xr: XRInputs, private readonly body: Puppet, private readonly eyeFromHead: THREE.Vector3) {}
 
-  /** Reads the viewer pose of the current frame into world space; false when there is none. */
-  private readHead(): boolean {
+  /** world from the emulator's own space, as of the last XR frame; null before one */
+  private deviceToWorld: THREE.Matrix4 | null = null;
+  /** a head pose was read in this session (before that, update() leaves the pose as it was) */
+  private sampled = false;
+
+  /** The session ended: the next one starts from its own first frame. */
+  end(): void {
+    this.deviceToWorld = null;
+    this.sampled = false;
+  }
+
+  /**
+   * Reads the head into world space: the viewer pose of the current XR frame, else (between
+   * frames, emulated headset only) the emulator's pose; false when neither is there.
+   */
+  sample(): boolean {
     const frame = this.xr.renderer.xr.getFrame();
     const space = this.xr.renderer.xr.getReferenceSpace();
     const vp = frame && space ? frame.getViewerPose(space) : null;
-    if (!vp) return false;
-    const { position: p, orientation: o } = vp.transform;
-    this.xr.rig.updateMatrixWorld();
-    const m = new THREE.Matrix4().compose(new THREE.Vector3(p.x, p.y, p.z), new THREE.Quaternion(o.x, o.y, o.z, o.w), new THREE.Vector3(1, 1, 1));
-    m.premultiply(this.xr.rig.matrixWorld).decompose(this.eye.pos, this.eye.rot, new THREE.Vector3());
+    const device = this.xr.emulatedHead?.() ?? null;
+    const deviceM = device ? new THREE.Matrix4().compose(device.pos, device.rot, ONE) : null;
+    let m: THREE.Matrix4;
+    if (vp) {
+      const { position: p, orientation: o } = vp.transform;
+      this.xr.rig.updateMatrixWorld();
+      m = new THREE.Matrix4().compose(new THREE.Vector3(p.x, p.y, p.z), new THREE.Quaternion(o.x, o.y, o.z, o.w), ONE);
+      m.premultiply(this.xr.rig.matrixWorld);
+      this.deviceToWorld = deviceM ? m.clone().multiply(deviceM.clone().invert()) : null;
+    } else if (deviceM && this.deviceToWorld) m = this.deviceToWorld.clone().multiply(deviceM);
+    else return false;
+    m.decompose(this.eye.pos, this.eye.rot, new THREE.Vector3());
+    this.sampled = true;
     return true;
   }
 
   update(dt: number, pose: ActorPose): void {
     const b = this.body, s = b.skel, t = this.targets;
-    if (this.readHead()) {
+    if (this.sample()) {
       this.headRot.copy(this.eye.rot).multiply(FLIP);
       this.headPos.copy(this.eyeFromHead).applyQuaternion(this.headRot).negate().add(this.eye.pos);
-    }
+    } else if (!this.sampled) return; // no head yet: the body stays as the puppet left it
     const fwd = new THREE.Vector3(0, 0, 1).applyQuaternion(this.headRot).setY(0);
     const heading = fwd.lengthSq() > 1e-6 ? Math.atan2(fwd.x, fwd.z) : b.heading;
     const headRest = b.solver.restFromPelvis('head');

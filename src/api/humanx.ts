@@ -94,6 +94,8 @@ export interface PlannerInfo {
   message: string | null;
   /** why the planner is unavailable (names the file) */
   error: string | null;
+  /** share of the simulated body's displacement from its plan that the planner's latest history frame holds: 0 the plan where it was, 1 moved to the body (see src/planner/history.ts) */
+  historySim: number;
 }
 
 /** The plan the reactor follows: both people's planned future, F frames of 22 joints (Y-up world). */

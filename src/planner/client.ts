@@ -1,6 +1,6 @@
 /**
  * Main-thread side of the planner: keeps the last H frames of both people (the
- * SIMULATED reactor — held to its own plan while the body tracks it, see history.ts —
+ * SIMULATED reactor — its own plan's posture at the simulated body's place, see history.ts —
  * and the actor as the physics saw them), asks the planner
  * worker for a plan every `stride` frames, and hands the reactor's part to the
  * physics as its reference, cross-faded from what it was following.
@@ -79,7 +79,7 @@ export interface PlannerSettings {
   silenceTimeoutMs: number;
   /** off: the reactor stands idle, no plans are made */
   enabled: boolean;
-  /** m: the reactor's history is its own plan while the simulated body stays this close to it (history.ts); 0: always the simulated body */
+  /** m: the reactor's history is its own plan, moved to where the simulated body is once that is further than this from the plan's (history.ts); 0: the simulated body as it is */
   historyDeadband: number;
 }
 
@@ -143,7 +143,7 @@ export class PlannerClient {
   readonly planMs: number[] = [];
   readonly ageAtUse: number[] = [];
   plansMade = 0;
-  /** weight of the simulated body in the last history frame (history.ts): 0 = the plan, 1 = the simulated body */
+  /** share of the simulated body's displacement from its plan in the last history frame (history.ts; 1 without a plan) */
   simWeight = 1;
 
   private settings: PlannerSettings;

@@ -17,8 +17,8 @@ type Vec3 = [number, number, number];
 type Quat = [number, number, number, number];
 
 interface EmulatedPose {
-  position: { set(x: number, y: number, z: number): unknown };
-  quaternion: { set(x: number, y: number, z: number, w: number): unknown };
+  position: { x: number; y: number; z: number; set(x: number, y: number, z: number): unknown };
+  quaternion: { x: number; y: number; z: number; w: number; set(x: number, y: number, z: number, w: number): unknown };
 }
 interface EmulatedDevice extends EmulatedPose {
   controllers: Partial<Record<Side, EmulatedPose>>;
@@ -113,6 +113,14 @@ export class XRSessions {
   }
 
   /** Emulator: headset pose in the XR (local-floor) space; quat is w, x, y, z like every pose here. */
+  /** The emulated headset's pose in its own space (null on a real one): readable between XR frames. */
+  emulatedHead(): { pos: THREE.Vector3; rot: THREE.Quaternion } | null {
+    const d = this.device;
+    if (!d) return null;
+    const { position: p, quaternion: q } = d;
+    return { pos: new THREE.Vector3(p.x, p.y, p.z), rot: new THREE.Quaternion(q.x, q.y, q.z, q.w) };
+  }
+
   setHeadPose(pos: Vec3, quat: Quat = [1, 0, 0, 0]): void {
     const d = this.need();
     d.position.set(...pos);

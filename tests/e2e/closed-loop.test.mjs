@@ -20,6 +20,9 @@ import { join } from 'node:path';
 import { ARTIFACTS, ROOT, dist, open, sleep, state, suite, until } from './harness.mjs';
 
 const VIEW = { width: 960, height: 540 };
+// The closed loop runs small: Chromium's software renderer holds the main thread for hundreds of ms per
+// frame at 960×540, and the person the planner sees (the actor clock runs on that thread) moved in jumps.
+const LOOP_VIEW = { width: 480, height: 270 };
 const J = { pelvis: 0, head: 15, left_wrist: 20, right_wrist: 21 };
 /** the emulated person walks 0.8 m up to the reactor; their pelvis (behind the eyes) must follow at least this far (m) */
 const WALKED_M = 0.6;
@@ -71,7 +74,7 @@ describe('closed loop: the planner drives the reactor', () => {
   before(async () => {
     // HUMANX_TRACKER=pd|policy: the quality gate on one tracker (default: the page's own default)
     const tracker = process.env.HUMANX_TRACKER ? `&tracker=${process.env.HUMANX_TRACKER}` : '';
-    ({ page, problems } = await open(ctx.browser, `${ctx.server.url}?xr=emulate&devui=0${tracker}`, VIEW));
+    ({ page, problems } = await open(ctx.browser, `${ctx.server.url}?xr=emulate&devui=0${tracker}`, LOOP_VIEW));
     await until(page, (s) => s.planner.plansMade > 0, null, { timeout: 90_000, what: 'the first plan' });
   });
   after(() => page?.close());

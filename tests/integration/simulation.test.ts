@@ -114,6 +114,23 @@ describe('Simulation (MuJoCo WASM)', () => {
     sim.delete();
   });
 
+  test('the root assist follows a moving reference without braking against it (its damper tracks the reference velocity)', async () => {
+    const sim = await newSimulation();
+    for (let i = 0; i < steps(0.5); i++) sim.step();
+    const size = referenceFrameSize(s.nHinges), n = steps(3), speed = 0.3; // m/s, a slow walk's pace
+    const p0 = sim.reactorBodyPosition(0), frames = new Float64Array(n * size);
+    for (let f = 0; f < n; f++) {
+      frames.set([p0[0], s.rest[1], p0[2] + (speed * f) / s.fps, 1, 0, 0, 0], f * size);
+      frames.set(s.defaultPose, f * size + 7);
+    }
+    sim.setReference(frames, undefined, true);
+    for (let i = 0; i < steps(2); i++) sim.step();
+    const lag = p0[2] + speed * 2 - sim.reactorBodyPosition(0)[2];
+    console.log(`assist lag behind a ${speed} m/s reference after 2 s: ${lag.toFixed(3)} m`);
+    expect(lag).toBeLessThan(0.06); // a damper toward rest would hold it 2ζv/ω = 0.1 m behind
+    sim.delete();
+  });
+
   test('reference queue: replace, append after the last frame, append cutting at t0; played against sim time', async () => {
     const sim = await newSimulation();
     const size = referenceFrameSize(s.nHinges);

@@ -100,6 +100,10 @@ export class Simulation {
   private refT0 = 0;
   private readonly refSize: number;
   private readonly target: Float64Array;
+  /** the reference at the start of this control step, for its velocity */
+  private readonly targetBefore: Float64Array;
+  /** the reference root's velocity over this control step (MuJoCo frame), what the assist's damper tracks */
+  private readonly refVel: Vec3 = [0, 0, 0];
   private hasReference = false;
   private hadReference = false;
   private readonly actor: Float64Array;
@@ -148,6 +152,7 @@ export class Simulation {
     this.nH = s.nHinges;
     this.refSize = referenceFrameSize(s.nHinges);
     this.target = new Float64Array(this.refSize);
+    this.targetBefore = new Float64Array(this.refSize);
     this.actor = new Float64Array(s.nBodies * POSE);
 
     const root = id(OBJ.mjOBJ_JOINT.value, 'root', 'free joint');
@@ -686,6 +691,11 @@ export class Simulation {
     const fps = this.skeleton.fps, n = this.ref.length / this.refSize, T = this.target, sz = this.refSize;
     const t = this.simTime + this.controlDt, u = (t - this.refT0) * fps;
     this.hasReference = this.sampleReference(t, T);
+    const B = this.targetBefore, v = this.refVel;
+    if (this.hasReference && this.sampleReference(this.simTime, B, true)) {
+      const dp = [0, 1, 2].map((i) => (T[i] - B[i]) / this.controlDt);
+      toMujoco(dp, 0, v, 0);
+    } else v.fill(0);
     if (this.hasReference) {
       // Drop frames that are behind us for good.
       const behind = Math.max(0, Math.floor(u) - 1);
@@ -736,7 +746,9 @@ export class Simulation {
       yaw = this.heading();
     }
     const F: Vec3 = [0, 0, 0];
-    for (let i = 0; i < 3; i++) F[i] = k * (this.kpPos * (tgt[i] - qp[q + i]) - this.kdPos * qv[v + i]);
+    // The damper pulls toward the reference's velocity, not toward standing still: against a walking
+    // reference a plain −kd·v braked the body with several hundred newtons and it fell behind its plan.
+    for (let i = 0; i < 3; i++) F[i] = k * (this.kpPos * (tgt[i] - qp[q + i]) + this.kdPos * (this.refVel[i] - qv[v + i]));
     const fs = capScale(F, m.assistMaxForce);
     // Orientation: from the pelvis quaternion to upright-with-heading, as a world rotation vector.
     const w = qp[q + 3], x = qp[q + 4], y = qp[q + 5], z = qp[q + 6];
