@@ -88,10 +88,10 @@ export class XRSource implements ActorSource {
 
   update(dt: number, pose: ActorPose): void {
     const b = this.body, s = b.skel, t = this.targets;
-    if (this.sample()) {
-      this.headRot.copy(this.eye.rot).multiply(FLIP);
-      this.headPos.copy(this.eyeFromHead).applyQuaternion(this.headRot).negate().add(this.eye.pos);
-    } else if (!this.sampled) return; // no head yet: the body stays as the puppet left it
+    // outside an XR frame on a real headset sample() finds nothing: the eye the frame's sample() read stands
+    if (!this.sample() && !this.sampled) return; // no head yet: the body stays as the puppet left it
+    this.headRot.copy(this.eye.rot).multiply(FLIP);
+    this.headPos.copy(this.eyeFromHead).applyQuaternion(this.headRot).negate().add(this.eye.pos);
     const fwd = new THREE.Vector3(0, 0, 1).applyQuaternion(this.headRot).setY(0);
     const heading = fwd.lengthSq() > 1e-6 ? Math.atan2(fwd.x, fwd.z) : b.heading;
     const headRest = b.solver.restFromPelvis('head');

@@ -6,6 +6,7 @@ import * as THREE from 'three';
 import { parseSkeletonText } from '../../src/core/skeleton';
 import { forwardKinematics } from '../../src/core/fk';
 import { Puppet } from '../../src/actor/puppet';
+import { XRSource } from '../../src/actor/xr-source';
 import { twoBoneIK } from '../../src/actor/ik';
 import { bodyPoses, jointPositions, restPose } from '../../src/actor/pose';
 
@@ -144,5 +145,55 @@ describe('gestures', () => {
   test('unknown gestures are refused by name', () => {
     const p = new Puppet(skel, { x: 0, z: 0, heading: 0 });
     expect(() => p.playGesture('juggle')).toThrow(/unknown gesture "juggle"/);
+  });
+});
+
+describe('XR source on the actor clock', () => {
+  // A fake renderer whose XR frame exists only while `inFrame` is set, as in three.js (the frame is
+  // nulled after the animation callback): the actor clock calls update() between frames.
+  const make = (emulated: THREE.Vector3 | null) => {
+    const view = { pos: new THREE.Vector3(0, 1.6, 0) };
+    let inFrame = false;
+    const frame = { getViewerPose: () => ({ transform: { position: view.pos, orientation: { x: 0, y: 0, z: 0, w: 1 } } }) };
+    const renderer = { xr: { getFrame: () => (inFrame ? frame : null), getReferenceSpace: () => ({}) } } as unknown as THREE.WebGLRenderer;
+    const rig = new THREE.Object3D();
+    rig.position.set(0, 0, 1.5);
+    rig.rotation.y = Math.PI; // the user starts as the actor, facing the reactor
+    const body = new Puppet(skel, { x: 0, z: 1.5, heading: Math.PI });
+    const src = new XRSource({ renderer, rig, hand: () => null, emulatedHead: emulated ? () => ({ pos: emulated.clone(), rot: new THREE.Quaternion() }) : undefined },
+      body, new THREE.Vector3(0, 0.08, 0.1));
+    const pose = restPose(skel);
+    const head = () => {
+      const j = new Float64Array(3 * skel.nJoints);
+      jointPositions(skel, pose, j);
+      return at(j, J.head);
+    };
+    const frameAt = (x: number) => {
+      view.pos.set(x, 1.6, 0);
+      inFrame = true;
+      src.sample();
+      inFrame = false;
+    };
+    return { src, pose, head, frameAt };
+  };
+
+  test('before any XR frame the body is left alone; after one it follows the head read in that frame', () => {
+    const { src, pose, head, frameAt } = make(null);
+    const before = head();
+    src.update(1 / 30, pose);
+    expect(head().distanceTo(before)).toBe(0);
+    frameAt(0.4); // one step to the user's right (rig turned: world −X)
+    for (let i = 0; i < 30; i++) src.update(1 / 30, pose); // the clock ticks between frames
+    expect(head().x).toBeCloseTo(before.x - 0.4, 1);
+  });
+
+  test('the emulated headset is followed between frames, mapped as the last frame mapped it', () => {
+    const device = new THREE.Vector3(0, 1.6, 0);
+    const { src, pose, head, frameAt } = make(device);
+    frameAt(0); // calibrates device → world
+    const start = head();
+    device.set(0.4, 1.6, 0); // the test moves the emulator; no frame comes
+    for (let i = 0; i < 30; i++) src.update(1 / 30, pose);
+    expect(head().x).toBeCloseTo(start.x - 0.4, 1);
   });
 });
