@@ -112,7 +112,6 @@ export class XRSessions {
     return this.device;
   }
 
-  /** Emulator: headset pose in the XR (local-floor) space; quat is w, x, y, z like every pose here. */
   /** The emulated headset's pose in its own space (null on a real one): readable between XR frames. */
   emulatedHead(): { pos: THREE.Vector3; rot: THREE.Quaternion } | null {
     const d = this.device;
@@ -121,6 +120,7 @@ export class XRSessions {
     return { pos: new THREE.Vector3(p.x, p.y, p.z), rot: new THREE.Quaternion(q.x, q.y, q.z, q.w) };
   }
 
+  /** Emulator: headset pose in the XR (local-floor) space; quat is w, x, y, z like every pose here. */
   setHeadPose(pos: Vec3, quat: Quat = [1, 0, 0, 0]): void {
     const d = this.need();
     d.position.set(...pos);

@@ -155,7 +155,7 @@ describe('emulated headset (IWER)', () => {
     // reactor (world −Z), and a person facing −Z has their left at world −X.
     await page.evaluate(() => window.humanx.setHeadPose([-0.4, 1.6, 0]));
     // the body follows on the actor clock (30 Hz), a tick after the headset pose is read
-    const s1 = await until(page, (s, x0) => Math.abs(s.xrHead.pos[0] - x0) > 0.39 && Math.abs(s.actor.joints[15][0] - s.xrHead.pos[0]) < 0.1,
+    const s1 = await until(page, (s, x0) => Math.abs(s.xrHead.pos[0] - x0) > 0.39 && Math.abs(s.actor.joints[J.head][0] - s.xrHead.pos[0]) < 0.1,
       s0.xrHead.pos[0], { what: 'the head to move' });
     const head0 = s0.actor.joints[J.head], head1 = s1.actor.joints[J.head];
     assert.ok(Math.abs(head1[0] - head0[0] + 0.4) < 0.05, `actor head x ${head0[0]} -> ${head1[0]}`);
