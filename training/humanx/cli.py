@@ -199,8 +199,8 @@ def cmd_train_policy(args: argparse.Namespace) -> None:
         for key in ("data", "out", "iterations", "max_clips", "num_envs"):
             if getattr(args, key) is not None:
                 setattr(cfg, key, getattr(args, key))
-        if cfg.iterations < 1 or cfg.num_envs < 1:
-            raise UserError("iterations and num_envs must be at least 1")
+        if cfg.iterations < (0 if cfg.distill else 1) or cfg.num_envs < 1:
+            raise UserError("num_envs must be at least 1, iterations at least 1 (0 with a distill block: the distilled policy alone)")
         out = train_policy(cfg, resume=args.resume, progress=not args.no_progress)
     except DataError as e:
         raise UserError(str(e)) from None

@@ -45,9 +45,9 @@ def test_tiny_run_writes_the_run_folder_and_resumes(tmp_path):
     clips = tmp_path / "clips.npz"
     save_clips(clips, synthetic_clips(2, 60, seed=3))
     cfg = json.loads((CONFIGS / "cpu.json").read_text())
-    cfg.update(num_envs=4, iterations=2, checkpoint_every=1, max_clips=0)
+    cfg.update(num_envs=4, iterations=2, checkpoint_every=1, max_clips=0, extra_data=[], distill={}, critic_warmup=0)
     cfg["ppo"].update(steps_per_env=8, hidden=[32, 32], amp_epochs=1)
-    cfg["curriculum"].update(patience=1, success_window=1)
+    cfg["curriculum"].update(patience=1, success_window=1, assist_start=0.2)  # PPO from the PD tracker, with help
     path = tmp_path / "tiny.json"
     path.write_text(json.dumps(cfg))
     run = tmp_path / "run"
@@ -77,7 +77,7 @@ def test_extra_references_join_at_their_iteration(tmp_path):
     save_clips(clips, synthetic_clips(2, 60, seed=3))
     save_clips(extra, synthetic_clips(3, 60, seed=4, motion=0.0))
     cfg = json.loads((CONFIGS / "cpu.json").read_text())
-    cfg.update(num_envs=4, iterations=3, checkpoint_every=1, max_clips=0, standing_clips=0,
+    cfg.update(num_envs=4, iterations=3, checkpoint_every=1, max_clips=0, standing_clips=0, distill={},
                data=str(clips), extra_data=[str(extra)], extra_data_from=2, out=str(tmp_path / "run"))
     cfg["ppo"].update(steps_per_env=8, hidden=[32, 32], amp_epochs=1)
     path = tmp_path / "tiny.json"
@@ -99,3 +99,43 @@ def test_extra_references_join_at_their_iteration(tmp_path):
     assert seen == [5]  # once, at iteration 2: the 2 clips + the 3 extra ones
     rows = list(csv.DictReader(open(tmp_path / "run" / "log.csv")))
     assert [int(r["iteration"]) for r in rows] == [0, 1, 2]
+
+
+def test_distilled_run_starts_ppo_from_the_student_and_warms_the_critic_first(tmp_path):
+    clips = tmp_path / "clips.npz"
+    save_clips(clips, synthetic_clips(2, 60, seed=3, motion=0.3))
+    cfg = json.loads((CONFIGS / "cpu.json").read_text())
+    assert cfg["distill"], "the shipped recipe distills the teacher first"
+    cfg.update(num_envs=4, iterations=3, checkpoint_every=1, max_clips=0, standing_clips=1, standing_frames=60,
+               hold_end=10, data=str(clips), extra_data=[], critic_warmup=2, out=str(tmp_path / "run"))
+    cfg["distill"] = {"rounds": 2, "steps_per_round": 8, "beta_rounds": 1, "batch": 32}
+    cfg["ppo"].update(steps_per_env=8, hidden=[32, 32], amp_epochs=1)
+    path = tmp_path / "tiny.json"
+    path.write_text(json.dumps(cfg))
+    weights = []
+    import humanx.policy.ppo as ppo_module
+
+    real = ppo_module.Trainer.iterate
+
+    def spy(self):
+        weights.append([p.detach().clone() for p in self.runner.alg.actor.parameters()])
+        row = real(self)
+        after[:] = [p.detach().clone() for p in self.runner.alg.actor.parameters()]
+        return row
+
+    after: list = []
+
+    ppo_module.Trainer.iterate = spy
+    try:
+        assert main(["train-policy", "--config", str(path), "--no-progress"]) == 0
+    finally:
+        ppo_module.Trainer.iterate = real
+    run = tmp_path / "run"
+    assert len(list(csv.DictReader(open(run / "distill.csv")))) == 2
+    assert (run / "distilled" / "policy.onnx").stat().st_size > 0
+    assert json.loads((run / "policy.json").read_text())["training"]["distill"]["round"] == "1"
+    final = after
+    same = lambda a, b: all(torch.equal(x, y) for x, y in zip(a, b))  # noqa: E731
+    assert same(weights[0], weights[1]) and same(weights[1], weights[2]), "the actor moved during the critic warm-up"
+    assert not same(weights[2], final), "PPO never trained the actor after the warm-up"
+    assert not same(weights[0], [torch.zeros_like(w) for w in weights[0]])

@@ -14,6 +14,12 @@ over reference clips of the procedural data set, under a curriculum:
   with the same progress (1 - assist / assist_start), to `noise_final` and
   `mismatch_final`: tracking is learnt first, robustness to the capture after.
 
+Before PPO, a run may distill the balance teacher (teacher.py, distill.py) into the
+policy network (`distill`, empty: no distillation): PPO then starts from a policy
+that already stands, steps and gestures without assist instead of from the PD
+tracker, and `critic_warmup` iterations train only the value function first, so
+the first advantages do not undo what was distilled.
+
 Everything a run needs is in one config JSON (configs/cpu.json, configs/gpu.json).
 The run folder holds config.json, checkpoint.pt (resumable: `--resume`), log.csv
 (one row per iteration), curves.png, and at the end policy.onnx + policy.json
@@ -25,6 +31,7 @@ normalisers, curriculum and random generators.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -36,6 +43,7 @@ from tqdm import tqdm
 
 from ..cli import MODELS_DIR
 from ..data.clip import Clip, DataError, load_clips
+from .distill import DistillConfig, distill
 from .env import EnvConfig, TrackingEnv
 from .export import export_policy
 from .ppo import PPOConfig, Trainer
@@ -43,6 +51,7 @@ from .reference import build_reference_set, synthetic_clips
 from .spec import load_spec
 
 CONFIGS = Path(__file__).parent / "configs"
+TASK = "tracking of procedural reference clips (SYNTHETIC data): balance teacher distilled, then PPO + AMP"
 CURRICULUM_OWNED = ("assist", "actor_noise", "mismatch_prob", "num_envs", "seed")  # EnvConfig fields set here
 
 
@@ -67,6 +76,11 @@ class PolicyTrainConfig:
     # little) in front of a gesturing actor: the page's idle reference, held for longer than any clip.
     standing_clips: int = 0
     standing_frames: int = 600
+    # Every reference clip continues this many frames in its last pose (both people still): the
+    # page's reactor stands in planned poses for long stretches, which the clips (<= 8 s, mostly
+    # moving) barely show; measured: without it the distilled policy held a planned standing pose
+    # for 6.7 s where the teacher held it for 26 s and more.
+    hold_end: int = 0
     # More clip archives appended to the references from iteration `extra_data_from` on, e.g. planner
     # roll-outs (`humanx policy-rollouts`): data-set references first, then roll-outs (B.2).
     extra_data: list = field(default_factory=list)
@@ -78,6 +92,8 @@ class PolicyTrainConfig:
     threads: int = 1  # torch intra-op threads (the env is physics-bound; 1 is fastest on a shared box)
     checkpoint_every: int = 25
     seed: int = 0
+    distill: dict = field(default_factory=dict)  # DistillConfig fields; empty: PPO starts from the PD tracker
+    critic_warmup: int = 0  # first PPO iterations that train the critic only (the actor frozen)
     ppo: dict = field(default_factory=dict)  # PPOConfig fields
     env: dict = field(default_factory=dict)  # EnvConfig fields other than CURRICULUM_OWNED
     curriculum: dict = field(default_factory=dict)  # Curriculum fields
@@ -91,6 +107,9 @@ class PolicyTrainConfig:
     def curriculum_config(self) -> Curriculum:
         return Curriculum(**self.curriculum)
 
+    def distill_config(self) -> DistillConfig | None:
+        return DistillConfig(**self.distill) if self.distill else None
+
     @classmethod
     def load(cls, path: Path) -> "PolicyTrainConfig":
         try:
@@ -102,7 +121,7 @@ class PolicyTrainConfig:
             owned = set(cfg.env) & set(CURRICULUM_OWNED)
             if owned:
                 raise ValueError(f"env settings {sorted(owned)} are set by the run/curriculum, not the env block")
-            cfg.ppo_config(), cfg.env_config(), cfg.curriculum_config()  # reject unknown nested keys now
+            cfg.ppo_config(), cfg.env_config(), cfg.curriculum_config(), cfg.distill_config()  # reject unknown nested keys now
             return cfg
         except (OSError, json.JSONDecodeError, TypeError, ValueError) as e:
             raise DataError(f"{path}: not a policy training config ({e})") from None
@@ -161,6 +180,7 @@ def load_reference_clips(cfg: PolicyTrainConfig, extra: bool = False) -> list[Cl
     clips = clips[: cfg.max_clips] if cfg.max_clips else clips
     for path in cfg.extra_data if extra else []:
         clips = clips + load_clips(Path(path))
+    clips = [hold_last_pose(c, cfg.hold_end) for c in clips] if cfg.hold_end else clips
     half = cfg.standing_clips // 2
     clips = clips + synthetic_clips(half, cfg.standing_frames, seed=cfg.seed, motion=0.0) + synthetic_clips(
         cfg.standing_clips - half, cfg.standing_frames, seed=cfg.seed + 1, motion=0.3)
@@ -169,6 +189,13 @@ def load_reference_clips(cfg: PolicyTrainConfig, extra: bool = False) -> list[Cl
     if any(c.angles is None for c in clips):
         raise DataError(f"{cfg.data}: clips without joint angles cannot be tracking references")
     return clips
+
+
+def hold_last_pose(clip: Clip, frames: int) -> Clip:
+    """The clip followed by `frames` copies of its last frame."""
+    pad = {k: np.concatenate([v, np.repeat(v[-1:], frames, axis=0)])
+           for k in ("positions", "angles", "root_pos", "root_rot") if (v := getattr(clip, k)) is not None}
+    return dataclasses.replace(clip, **pad)
 
 
 # --- checkpoints ----------------------------------------------------------------
@@ -246,6 +273,19 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
             env.set_references(refs)
             trainer.vec.refresh()
 
+    dcfg = cfg.distill_config()
+    if dcfg is not None and not resume:
+        maybe_add_extra(0)
+        rows = distill(trainer, env, dcfg, progress)
+        with open(out / "distill.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        trainer.vec.refresh()
+        save_checkpoint(ckpt, trainer, schedule, cfg)
+        export_policy(trainer.runner, spec, out / "distilled", {"task": "distilled from the balance teacher, before PPO",
+                                                                "distill": rows[-1], "config": asdict(cfg)})
+
     runner = trainer.runner
     start = runner.current_learning_iteration
     new_log = not (resume and log_path.exists())
@@ -261,6 +301,8 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
             while runner.current_learning_iteration < cfg.iterations:
                 it = runner.current_learning_iteration
                 maybe_add_extra(it)
+                for p in runner.alg.actor.parameters():
+                    p.requires_grad_(it >= cfg.critic_warmup)
                 row = trainer.iterate()
                 schedule.update(it, row["episodes_terminated"], row["episodes_completed"])
                 row.update(
@@ -281,15 +323,18 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
             save_checkpoint(ckpt, trainer, schedule, cfg)
             bar.close()
 
-    plot_curves(log_path, out / "curves.png")
-    last = list(csv.DictReader(open(log_path)))[-1]
+    rows = list(csv.DictReader(open(log_path)))
+    if rows:
+        plot_curves(log_path, out / "curves.png")
+    last = rows[-1] if rows else {}  # no PPO iterations: the distilled policy as it is
     record = {
-        "task": "tracking of procedural reference clips (SYNTHETIC data), AMP on, assist curriculum",
-        "data": cfg.data, "clips": len(clips), "iterations": runner.current_learning_iteration,
-        "samples": int(last["samples"]), "seed": cfg.seed, "final_assist": float(last["assist"]),
-        "final_success_rate": float(last["success_rate"]), "final_actor_noise": float(last["actor_noise"]),
-        "final_mismatch_prob": float(last["mismatch_prob"]), "config": asdict(cfg),
+        "task": TASK, "data": cfg.data, "clips": len(clips), "iterations": runner.current_learning_iteration,
+        "samples": int(last.get("samples", 0)), "seed": cfg.seed, "final_assist": float(last.get("assist", 0.0)),
+        "final_success_rate": float(last.get("success_rate", "nan")), "final_actor_noise": float(last.get("actor_noise", "nan")),
+        "final_mismatch_prob": float(last.get("mismatch_prob", "nan")), "config": asdict(cfg),
     }
+    if (out / "distill.csv").exists():
+        record["distill"] = list(csv.DictReader(open(out / "distill.csv")))[-1]
     export_policy(runner, spec, out, record)
     return out
 
@@ -309,7 +354,7 @@ def export_run(run: Path, out: Path) -> tuple[Path, Path]:
     rows = list(csv.DictReader(open(run / "log.csv"))) if (run / "log.csv").exists() else []
     last = rows[-1] if rows else {}
     record = {
-        "task": "tracking of procedural reference clips (SYNTHETIC data), AMP on, assist curriculum",
+        "task": TASK,
         "actor_aware": cfg.env.get("actor_aware", True), "data": cfg.data, "run": str(run),
         "iterations": trainer.runner.current_learning_iteration, "of_iterations": cfg.iterations,
         "samples": int(last.get("samples", 0)), "seed": cfg.seed,

@@ -1,0 +1,122 @@
+"""A balance teacher: the root assist's wrench, made by the legs instead of an external hand.
+
+The root assist (env.py) pushes the pelvis toward the reference with an external
+spring–damper wrench; the shipped policy may not use one. This controller asks
+the stance legs for the same wrench (virtual model control, as in Coros et al.
+2010's generalised biped walking control): with a foot on the floor, joint
+torques tau = -J^T W on the joints between that foot and the pelvis push the
+pelvis with W (J: the Jacobian of a point fixed to the foot, evaluated at the
+pelvis, over those joints). The torques become offsets of the position
+actuators' targets (tau / kp), i.e. actions in the policy's residual action
+space, so the teacher's actions can be imitated by the policy network.
+
+It uses privileged state (contacts, Jacobians) that the policy does not see;
+the policy is distilled from it (distill.py), then trained on with PPO.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .env import TrackingEnv
+
+
+@dataclass
+class TeacherGains:
+    kp: float = 1500.0  # N/m, pelvis position toward the reference
+    kd: float = 150.0  # N s/m, pelvis velocity toward the reference's
+    max_force: float = 500.0  # N
+    rot_kp: float = 300.0  # N m/rad
+    rot_kd: float = 30.0  # N m s/rad
+    max_torque: float = 150.0  # N m
+    swing_kp: float = 800.0  # N/m, swing ankle toward the reference ankle
+    swing_kd: float = 60.0  # N s/m
+    swing_max: float = 200.0  # N
+    lift: float = 0.02  # m, reference ankle above its standing height: that foot swings
+
+
+class BalanceTeacher:
+    def __init__(self, env: TrackingEnv, gains: TeacherGains | None = None) -> None:
+        self.env, self.g = env, gains or TeacherGains()
+        m = env.model
+        self.floor = m.geom("floor").id
+        self.jac_p, self.jac_r = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        # per leg: the bodies that touch the floor, the body the Jacobian is taken on, its actuators and their dofs
+        self.legs = []
+        act_dof = m.jnt_dofadr[m.actuator_trnid[:, 0]]
+        for side in ("left", "right"):
+            bodies = [m.body(f"{side}_{n}").id for n in ("ankle", "foot")]
+            chain = [m.body(f"{side}_{n}").id for n in ("hip", "knee", "ankle", "foot")]
+            acts = np.flatnonzero(np.isin(m.jnt_bodyid[m.actuator_trnid[:, 0]], chain))
+            self.legs.append((set(bodies), m.body(f"{side}_ankle").id, acts, act_dof[acts]))
+        self.kp = env.spec.kp
+        self.ankles = [env.spec.joint_names.index(f"{s}_ankle") for s in ("left", "right")]
+        # the ankle's height when its foot is flat on the floor, as the references have it
+        self.ankle_stand = float(np.percentile(env.refs.pos[:, self.ankles, 2], 5))
+
+    def wrench(self, d: mujoco.MjData, qref: np.ndarray, vref: np.ndarray) -> np.ndarray:
+        """The assist's wrench (world frame, on the pelvis origin) toward reference qpos/qvel."""
+        g, pel = self.g, self.env.pelvis
+        pos, rot = d.xpos[pel], d.xmat[pel].reshape(3, 3)
+        vel, angvel = d.qvel[:3], d.qvel[3:6]  # free joint: world linear velocity, body-frame angular
+        angvel_w = rot @ angvel
+        f = g.kp * (qref[:3] - pos) + g.kd * (vref[:3] - vel)
+        f *= min(1.0, g.max_force / max(np.linalg.norm(f), 1e-9))
+        r_ref = Rotation.from_quat(qref[[4, 5, 6, 3]]).as_matrix()
+        err = Rotation.from_matrix(r_ref @ rot.T).as_rotvec()
+        t = g.rot_kp * err + g.rot_kd * (r_ref @ vref[3:6] - angvel_w)
+        t *= min(1.0, g.max_torque / max(np.linalg.norm(t), 1e-9))
+        return np.concatenate([f, t])
+
+    def stance(self, d: mujoco.MjData) -> np.ndarray:
+        """Normal force of the floor on each foot (2,)."""
+        out, m, f6 = np.zeros(2), self.env.model, np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.geom1 != self.floor and c.geom2 != self.floor:
+                continue
+            other = m.geom_bodyid[c.geom2 if c.geom1 == self.floor else c.geom1]
+            for k, (bodies, *_) in enumerate(self.legs):
+                if other in bodies:
+                    mujoco.mj_contactForce(m, d, i, f6)
+                    out[k] += abs(f6[0])
+        return out
+
+    def actions(self) -> np.ndarray:
+        """(N, nu) residual actions for the env's current state and next reference frame."""
+        env, m, g = self.env, self.env.model, self.g
+        n = env.cfg.num_envs
+        nxt = env._clip_frame(np.arange(n), 1)
+        acts = np.zeros((n, m.nu))
+        for i, d in enumerate(env.datas):
+            f = nxt[i]
+            load = self.stance(d)
+            ref_swing = env.refs.pos[f, self.ankles, 2] > self.ankle_stand + g.lift
+            stance = (load > 1.0) & ~ref_swing
+            if not stance.any():
+                stance = load > 1.0  # the reference lifts every loaded foot: push with those anyway
+            tau = np.zeros(m.nu)
+            if stance.any():
+                w = self.wrench(d, env.refs.qpos[f], env.refs.qvel[f])
+                share = np.where(stance, load, 0.0) / np.where(stance, load, 0.0).sum()
+                for k in np.flatnonzero(stance):
+                    _, body, acts_k, dofs_k = self.legs[k]
+                    mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[env.pelvis], body)
+                    tau[acts_k] -= share[k] * (self.jac_p[:, dofs_k].T @ w[:3] + self.jac_r[:, dofs_k].T @ w[3:])
+            # Swing legs: a virtual force pulls the ankle toward the reference's. Without it the
+            # PD tracker's swing lags and steps land short (measured: walk_at 0 -> 3 of 9 clips).
+            for k in np.flatnonzero(~stance):
+                _, body, acts_k, dofs_k = self.legs[k]
+                j = env.body_ids[self.ankles[k]]
+                vel = np.zeros(6)
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, j, vel, 0)
+                fs = g.swing_kp * (env.refs.pos[f, self.ankles[k]] - d.xpos[j]) + g.swing_kd * (env.refs.vel[f, self.ankles[k]] - vel[3:])
+                fs *= min(1.0, g.swing_max / max(np.linalg.norm(fs), 1e-9))
+                mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[j], body)
+                tau[acts_k] += self.jac_p[:, dofs_k].T @ fs
+            acts[i] = tau / self.kp / env.spec.action_scale
+        return acts

@@ -1,0 +1,80 @@
+"""The balance teacher (legs make the assist's wrench) and its distillation into the policy network.
+
+A 0.2 s shove of 150 N on the pelvis of a standing reactor, no root assist: the
+PD tracker alone falls over or stumbles off its spot, the teacher recovers and
+stands where it stood.
+Then a few DAgger rounds on synthetic standing references: the student's fit to
+the teacher improves and, run on its own, it follows the teacher's actions.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from humanx.cli import MODELS_DIR
+from humanx.policy.distill import DistillConfig, distill
+from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.ppo import PPOConfig, Trainer
+from humanx.policy.reference import build_reference_set, synthetic_clips
+from humanx.policy.spec import load_spec
+from humanx.policy.teacher import BalanceTeacher
+
+
+@pytest.fixture(scope="module")
+def standing():
+    spec = load_spec(MODELS_DIR / "humanoid.xml")
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, synthetic_clips(2, 300, seed=0, motion=0.0))
+    return spec, refs
+
+
+def shove(spec, refs, force, use_teacher: bool) -> tuple[float, float]:
+    """Lowest head height and final horizontal pelvis offset after a 0.2 s push at t = 1 s (4 s in all)."""
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
+    env.start_at(np.array([0]))
+    teacher = BalanceTeacher(env)
+    d, head = env.datas[0], env.body_ids[spec.joint_names.index("head")]
+    start, lowest = d.xpos[env.pelvis, :2].copy(), np.inf
+    for t in range(120):
+        d.xfrc_applied[env.pelvis, :3] = force if 30 <= t < 36 else 0.0
+        env.step(teacher.actions() if use_teacher else np.zeros((1, env.model.nu)))
+        lowest = min(lowest, d.xpos[head, 2])
+    return lowest, float(np.linalg.norm(d.xpos[env.pelvis, :2] - start))
+
+
+@pytest.mark.parametrize("force", [(-150.0, 0.0, 0.0), (0.0, 150.0, 0.0)])
+def test_teacher_recovers_from_a_shove_that_fells_the_pd_tracker(standing, force):
+    spec, refs = standing
+    fall = 0.6 * spec.height
+    pd_lowest, pd_offset = shove(spec, refs, force, use_teacher=False)
+    assert pd_lowest < fall or pd_offset > 0.3, "the PD tracker stood the shove: the test proves nothing"
+    lowest, offset = shove(spec, refs, force, use_teacher=True)
+    assert lowest > 0.95 * 1.5, f"head went down to {lowest:.2f} m"
+    assert offset < 0.05, f"pelvis ended {offset:.3f} m from where it stood"
+
+
+def test_distilled_student_follows_the_teacher(standing):
+    spec, _ = standing
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, synthetic_clips(4, 300, seed=1, motion=0.5))
+    torch.manual_seed(0)
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=8, assist=0.0, mismatch_prob=0.0, seed=0))
+    trainer = Trainer(env, PPOConfig(hidden=(64, 64), amp=False))
+    log = distill(trainer, env, DistillConfig(rounds=4, steps_per_round=32, beta_rounds=2, epochs=4, batch=256), progress=False)
+    assert log[-1]["loss"] < 0.5 * log[0]["loss"], [r["loss"] for r in log]
+
+    # On its own (no teacher in control), on states it reaches itself: close to what the teacher would do.
+    check = TrackingEnv(spec, refs, EnvConfig(num_envs=8, assist=0.0, mismatch_prob=0.0, seed=7))
+    teacher, actor = BalanceTeacher(check), trainer.runner.alg.actor
+    err, scale = [], []
+    obs = check.observe()
+    for _ in range(60):
+        label = teacher.actions()
+        with torch.no_grad():
+            act = actor(TensorDict({"policy": torch.from_numpy(obs)}, batch_size=[8])).numpy()
+        err.append(np.mean((act - label) ** 2)), scale.append(np.mean(label**2))
+        obs = check.step(act)[0]
+        check.drain_transitions()
+    assert np.mean(err) < 0.25 * np.mean(scale), (np.mean(err), np.mean(scale))
