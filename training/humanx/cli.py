@@ -206,7 +206,8 @@ def cmd_train_policy(args: argparse.Namespace) -> None:
         raise UserError(str(e)) from None
     if args.curves:
         plot_curves(out / "log.csv", Path(args.curves))
-    print(f"trained {cfg.iterations} iterations into {out}: log.csv, curves.png, checkpoint.pt, "
+    files = ("distill.csv, distilled/, " if cfg.distill else "") + ("log.csv, curves.png, " if cfg.iterations else "")
+    print(f"trained {cfg.iterations} PPO iterations into {out}: {files}checkpoint.pt, "
           f"policy.onnx + policy.json (copy them to public/models/ to ship)")
 
 

@@ -281,6 +281,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
             w = csv.DictWriter(fh, list(rows[0]))
             w.writeheader()
             w.writerows(rows)
+        plot_distill(out / "distill.csv", out / "distill.png")
         trainer.vec.refresh()
         save_checkpoint(ckpt, trainer, schedule, cfg)
         export_policy(trainer.runner, spec, out / "distilled", {"task": "distilled from the balance teacher, before PPO",
@@ -362,6 +363,28 @@ def export_run(run: Path, out: Path) -> tuple[Path, Path]:
         "final_success_rate": float(last.get("success_rate", "nan")), "config": asdict(cfg),
     }
     return export_policy(trainer.runner, spec, out, record)
+
+
+def plot_distill(csv_path: Path, png: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(csv.DictReader(open(csv_path)))
+    r = [int(x["round"]) for x in rows]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(r, [float(x["loss"]) for x in rows], label="student MSE to the teacher")
+    ax.set_yscale("log"), ax.set_xlabel("DAgger round"), ax.set_ylabel("MSE (action units²)")
+    ax2 = ax.twinx()
+    ax2.plot(r, [float(x["beta"]) for x in rows], color="tab:green", lw=0.8, label="teacher share")
+    ax2.plot(r, [float(x["fall_share"]) for x in rows], color="tab:red", lw=0.8, label="falls / episodes ended")
+    ax2.set_ylim(0, 1.05)
+    fig.legend(loc="center right", fontsize=8)
+    ax.set_title("distillation of the balance teacher")
+    fig.tight_layout()
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
 
 
 def plot_curves(log_path: Path, png: Path) -> None:
