@@ -1,0 +1,54 @@
+// Records what the page's physics worker is told to track: every `reference` and `actor-plan`
+// message the main thread posts (plans after IK and blending), with a trace of the simulated
+// reactor, while a calm reactor (no prompt, still actor) is driven by the chosen tracker.
+// The JSON replays offline: `python scripts/replay-stream.py FILE` runs a policy or the balance
+// teacher on it in Python MuJoCo, so a page failure can be reproduced without a browser.
+//
+//   node bench/record-stream.mjs [--tracker policy|pd] [--seconds 6] [--out stream.json]
+import { writeFileSync } from 'node:fs';
+import { parseArgs } from 'node:util';
+import { launch, open, serve, until } from '../tests/e2e/harness.mjs';
+
+const { values: arg } = parseArgs({
+  options: { tracker: { type: 'string', default: 'policy' }, seconds: { type: 'string', default: '6' }, out: { type: 'string', default: 'stream.json' } },
+});
+const server = await serve();
+const browser = await launch();
+try {
+  const { page, readyError } = await open(browser, `${server.url}?devui=0&tracker=${arg.tracker}`, { width: 480, height: 270 });
+  if (readyError) throw new Error(`page not ready: ${readyError}`);
+  await until(page, (s) => s.planner.plansMade > 0, null, { timeout: 90_000, what: 'the first plan' });
+  await page.fill('.prompt-panel input', '');
+  await page.press('.prompt-panel input', 'Enter');
+  // Wrap Worker.postMessage from here on (frames are copied: the posted buffers are transferred).
+  await page.evaluate(() => {
+    const log = (window.__stream = []);
+    const post = Worker.prototype.postMessage;
+    Worker.prototype.postMessage = function (msg, ...rest) {
+      if (msg && (msg.type === 'reference' || msg.type === 'actor-plan')) {
+        const data = msg.frames ?? msg.joints;
+        if (data.length) log.push({ type: msg.type, t0: msg.t0, replace: msg.replace, data: Array.from(data) });
+      }
+      return post.call(this, msg, ...rest);
+    };
+    window.humanx.stopClip();
+    window.humanx.resetReactor('home');
+  });
+  const trace = await page.evaluate(async (seconds) => {
+    const h = window.humanx, out = [], t0 = h.state().simTime;
+    for (;;) {
+      await new Promise((r) => setTimeout(r, 50));
+      const s = h.state();
+      out.push({ t: s.simTime, reactor: s.reactor.joints, actor: s.actor.joints, resets: s.resetCount });
+      if (s.simTime - t0 > seconds) return out;
+    }
+  }, Number(arg.seconds));
+  const messages = await page.evaluate(() => window.__stream);
+  const skeleton = await (await fetch(`${server.url}/models/skeleton.json`)).json();
+  writeFileSync(arg.out, JSON.stringify({ tracker: arg.tracker, dofs: skeleton.joints.flatMap((j) => j.dofs ?? []), messages, trace }));
+  const fell = trace[trace.length - 1].resets - trace[0].resets;
+  console.log(`wrote ${arg.out}: ${messages.length} messages, ${trace.length} trace samples over ${arg.seconds} s, ${fell} resets (${arg.tracker})`);
+} finally {
+  await browser.close();
+  server.stop();
+}

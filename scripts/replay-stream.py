@@ -1,0 +1,97 @@
+"""Replays a reference stream recorded in the page (bench/record-stream.mjs) in Python MuJoCo.
+
+The page's `reference` messages (Y-up root pose + hinge angles in skeleton.json's dof order,
+30 fps, each replacing what was queued from its t0 on) become one reference clip: at every
+control step the latest message that has started, at that step's frame. The recorded actor's
+first pose is y_real and ŷ throughout (a still actor). The reactor starts on the stream's
+first frame and is tracked, without root assist, by a policy.onnx or by the balance teacher.
+`--hold S` appends S seconds of the stream's last frame (does a pose that the stream ends in
+stay held?).
+
+Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--hold 0]
+Prints, per controller: the lowest head height, the largest pelvis distance to the reference,
+and the control step of the first fall (head below the fall line), if any.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from humanx import axes
+from humanx.data.clip import Clip
+from humanx.policy import reference
+from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.evaluate import onnx_policy, policy_spec
+from humanx.policy.spec import FALL_HEAD_FRAC
+from humanx.policy.teacher import BalanceTeacher
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def stream_qpos(stream: dict, model: mujoco.MjModel, hold_frames: int) -> np.ndarray:
+    """(T, nq) reactor qpos, one per control step from the first message's t0."""
+    msgs = [m for m in stream["messages"] if m["type"] == "reference"]
+    hinge = [model.joint(n).qposadr[0] for n in stream["dofs"]]
+    size = 7 + len(hinge)
+    t0, fps = msgs[0]["t0"], 30.0
+    last = msgs[-1]
+    T = int(round((last["t0"] - t0) * fps)) + len(last["data"]) // size
+    out = np.zeros((T + hold_frames, model.nq))
+    for k in range(T):
+        t = t0 + k / fps
+        m = [m for m in msgs if m["t0"] <= t + 1e-6][-1]
+        f = np.asarray(m["data"]).reshape(-1, size)
+        x = f[min(len(f) - 1, int(round((t - m["t0"]) * fps)))]
+        out[k, :3] = axes.to_mujoco(x[:3])
+        out[k, 3:7] = axes.quat_to_mujoco(x[3:7])
+        out[k, hinge] = x[7:]
+    out[T:] = out[T - 1]
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("stream")
+    ap.add_argument("--policy", default=str(ROOT / "public/models/policy.onnx"))
+    ap.add_argument("--teacher", action="store_true", help="also run the balance teacher")
+    ap.add_argument("--hold", type=float, default=0.0, help="seconds of the last frame appended")
+    args = ap.parse_args()
+    stream = json.loads(Path(args.stream).read_text())
+    spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))
+    model = mujoco.MjModel.from_xml_path(spec.xml_path)
+    qpos = stream_qpos(stream, model, int(round(args.hold * spec.fps)))
+    T = len(qpos)
+    actor = np.asarray(stream["trace"][0]["actor"], dtype=np.float32)
+    clip = Clip(positions=np.broadcast_to(actor, (T, 2) + actor.shape).copy(), texts=[], kind="page-stream",
+                source="page", angles=np.zeros((T, 2, actor.shape[0], 3), np.float32),
+                root_pos=np.zeros((T, 2, 3), np.float32), root_rot=np.broadcast_to(np.eye(3, dtype=np.float32), (T, 2, 3, 3)).copy())
+    real_qpos = reference.qpos_from_clip
+    reference.qpos_from_clip = lambda *_: qpos  # the stream is already the sim body's qpos
+    try:
+        refs = reference.build_reference_set(model, spec, [clip])
+    finally:
+        reference.qpos_from_clip = real_qpos
+    print(f"{args.stream}: {T} control steps ({T / spec.fps:.1f} s, {args.hold:g} s of them the held last frame)")
+    for who in ["policy"] + (["teacher"] if args.teacher else []):
+        env = TrackingEnv(spec, refs, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
+        env.start_at(np.array([0]))
+        act, teacher = onnx_policy(Path(args.policy), spec), BalanceTeacher(env)
+        head, obs, rows = env.body_ids[spec.joint_names.index("head")], env.observe(), []
+        for t in range(1, T):
+            obs = env.step(act(obs) if who == "policy" else teacher.actions())[0]
+            env.drain_transitions()
+            d = env.datas[0]
+            rows.append((d.xpos[head, 2], np.linalg.norm(d.xpos[env.pelvis, :2] - refs.pos[t, 0, :2])))
+        rows = np.array(rows)
+        fell = np.flatnonzero(rows[:, 0] < FALL_HEAD_FRAC * spec.height)
+        print(f"  {who}: lowest head {rows[:, 0].min():.2f} m, pelvis up to {rows[:, 1].max():.2f} m from the reference, "
+              + (f"fell at step {fell[0] + 1}" if len(fell) else "did not fall"))
+
+
+if __name__ == "__main__":
+    main()
