@@ -139,3 +139,15 @@ def test_distilled_run_starts_ppo_from_the_student_and_warms_the_critic_first(tm
     assert same(weights[0], weights[1]) and same(weights[1], weights[2]), "the actor moved during the critic warm-up"
     assert not same(weights[2], final), "PPO never trained the actor after the warm-up"
     assert not same(weights[0], [torch.zeros_like(w) for w in weights[0]])
+
+
+def test_hold_last_pose_appends_still_frames():
+    from humanx.policy.train import hold_last_pose
+
+    clip = synthetic_clips(1, 30, seed=5, motion=1.0)[0]
+    held = hold_last_pose(clip, 12)
+    assert held.frames == 42 and held.kind == clip.kind
+    for k in ("positions", "angles", "root_pos", "root_rot"):
+        a, b = getattr(clip, k), getattr(held, k)
+        assert (b[:30] == a).all() and (b[30:] == a[-1]).all(), k
+    assert not (clip.positions[0] == clip.positions[-1]).all()  # the clip moves: the check above can fail
