@@ -24,9 +24,9 @@ import numpy as np
 
 from humanx import axes
 from humanx.data.clip import Clip
-from humanx.policy import reference
 from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import onnx_policy, policy_spec
+from humanx.policy.reference import build_reference_set
 from humanx.policy.spec import FALL_HEAD_FRAC
 from humanx.policy.teacher import BalanceTeacher
 
@@ -67,15 +67,8 @@ def main() -> None:
     qpos = stream_qpos(stream, model, int(round(args.hold * spec.fps)))
     T = len(qpos)
     actor = np.asarray(stream["trace"][0]["actor"], dtype=np.float32)
-    clip = Clip(positions=np.broadcast_to(actor, (T, 2) + actor.shape).copy(), texts=[], kind="page-stream",
-                source="page", angles=np.zeros((T, 2, actor.shape[0], 3), np.float32),
-                root_pos=np.zeros((T, 2, 3), np.float32), root_rot=np.broadcast_to(np.eye(3, dtype=np.float32), (T, 2, 3, 3)).copy())
-    real_qpos = reference.qpos_from_clip
-    reference.qpos_from_clip = lambda *_: qpos  # the stream is already the sim body's qpos
-    try:
-        refs = reference.build_reference_set(model, spec, [clip])
-    finally:
-        reference.qpos_from_clip = real_qpos
+    clip = Clip(positions=np.broadcast_to(actor, (T, 2) + actor.shape).copy(), texts=[], kind="page-stream", source="page")
+    refs = build_reference_set(model, spec, [clip], qpos=[qpos])  # the stream is already the sim body's qpos
     print(f"{args.stream}: {T} control steps ({T / spec.fps:.1f} s, {args.hold:g} s of them the held last frame)")
     for who in ["policy"] + (["teacher"] if args.teacher else []):
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))

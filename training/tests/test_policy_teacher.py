@@ -62,7 +62,10 @@ def test_distilled_student_follows_the_teacher(standing):
     torch.manual_seed(0)
     env = TrackingEnv(spec, refs, EnvConfig(num_envs=8, assist=0.0, mismatch_prob=0.0, seed=0))
     trainer = Trainer(env, PPOConfig(hidden=(64, 64), amp=False))
-    log = distill(trainer, env, DistillConfig(rounds=4, steps_per_round=32, beta_rounds=2, epochs=4, batch=256), progress=False)
+    # 4 rounds x 32 steps x 8 envs = 1024 labelled states into a 600-state buffer: it wraps
+    cfg = DistillConfig(rounds=4, steps_per_round=32, beta_rounds=2, epochs=4, batch=256, buffer=600)
+    log = distill(trainer, env, cfg, progress=False)
+    assert [r["buffer"] for r in log] == [256, 512, 600, 600]
     assert log[-1]["loss"] < 0.5 * log[0]["loss"], [r["loss"] for r in log]
 
     # On its own (no teacher in control), on states it reaches itself: close to what the teacher would do.

@@ -48,7 +48,7 @@ class Clip:
         return self.positions.shape[0]
 
 
-_ARRAYS = ("positions", "angles", "root_pos", "root_rot")
+ARRAYS = ("positions", "angles", "root_pos", "root_rot")  # a clip's per-frame arrays (time first)
 
 
 def save_clips(path: Path, clips: list[Clip]) -> None:
@@ -57,7 +57,7 @@ def save_clips(path: Path, clips: list[Clip]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     lengths = np.array([c.frames for c in clips], dtype=np.int64)
     out: dict[str, np.ndarray] = {"lengths": lengths}
-    for name in _ARRAYS:
+    for name in ARRAYS:
         if all(getattr(c, name) is not None for c in clips):
             out[name] = np.concatenate([getattr(c, name).astype(np.float32) for c in clips])
     meta = [
@@ -74,7 +74,7 @@ def load_clips(path: Path) -> list[Clip]:
         z = np.load(path)
         lengths = z["lengths"]
         meta = json.loads(bytes(z["meta_json"]).decode())
-        arrays = {n: z[n] for n in _ARRAYS if n in z.files}
+        arrays = {n: z[n] for n in ARRAYS if n in z.files}
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
     except Exception as e:  # zip/pickle/json errors all mean the same to the user

@@ -45,9 +45,12 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
     params = [p for n, p in actor.named_parameters() if "distribution" not in n]  # the mean network, not the std
     opt = torch.optim.Adam(params, lr=cfg.learning_rate)
     rng = np.random.default_rng(trainer.cfg.seed)
-    obs_buf = np.zeros((0, env.spec.obs_dim), np.float32)
-    act_buf = np.zeros((0, env.model.nu), np.float32)
     n = env.cfg.num_envs
+    # A ring buffer, allocated once: re-concatenating the buffer each round copied ~1 GB per round at 400k.
+    size = min(cfg.buffer, cfg.rounds * cfg.steps_per_round * n)
+    obs_buf = np.zeros((size, env.spec.obs_dim), np.float32)
+    act_buf = np.zeros((size, env.model.nu), np.float32)
+    filled = head = 0
     log = []
     for r in tqdm(range(cfg.rounds), desc="distill", disable=not progress):
         beta = max(0.0, 1.0 - r / max(cfg.beta_rounds, 1))
@@ -66,11 +69,13 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
         obs_new = np.concatenate(new_obs)
         actor.train()
         actor.update_normalization(TensorDict({"policy": torch.from_numpy(obs_new)}, batch_size=[len(obs_new)]))
-        obs_buf = np.concatenate([obs_buf, obs_new])[-cfg.buffer :]
-        act_buf = np.concatenate([act_buf, np.concatenate(new_act)])[-cfg.buffer :]
+        slots = (head + np.arange(len(obs_new))) % size
+        obs_buf[slots[-size:]] = obs_new[-size:]
+        act_buf[slots[-size:]] = np.concatenate(new_act)[-size:]
+        head, filled = (head + len(obs_new)) % size, min(size, filled + len(obs_new))
         losses = []
         for _ in range(cfg.epochs):
-            order = rng.permutation(len(obs_buf))
+            order = rng.permutation(filled)
             for b in range(0, len(order), cfg.batch):
                 idx = order[b : b + cfg.batch]
                 x = TensorDict({"policy": torch.from_numpy(obs_buf[idx])}, batch_size=[len(idx)])
@@ -79,7 +84,7 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
                 loss.backward()
                 opt.step()
                 losses.append(float(loss.detach()))
-        row = {"round": r, "beta": beta, "loss": float(np.mean(losses[-20:])), "buffer": len(obs_buf),
+        row = {"round": r, "beta": beta, "loss": float(np.mean(losses[-20:])), "buffer": filled,
                "episodes": ended, "fell": fell, "fall_share": fell / max(ended, 1)}
         log.append(row)
         if progress:

@@ -84,28 +84,33 @@ def _angular_velocity(rot: np.ndarray, dt: float) -> np.ndarray:
     return Rotation.from_matrix(d.reshape(-1, 3, 3)).as_rotvec().reshape(rot.shape[:-1]) / span[:, None, None]
 
 
-def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Clip]) -> ReferenceSet:
+def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Clip],
+                        qpos: list[np.ndarray] | None = None) -> ReferenceSet:
+    """qpos: the reactor's qpos per clip when it is already on the sim body (e.g. a stream recorded in
+    the page); otherwise it comes from each clip's angles (qpos_from_clip). The actor always from the clip."""
     if not clips:
         raise ValueError("no clips to build a reference set from")
+    if qpos is not None and [len(q) for q in qpos] != [c.frames for c in clips]:
+        raise ValueError("build_reference_set: one qpos array per clip, as many frames as the clip")
     data = mujoco.MjData(model)
     body_ids = [model.body(n).id for n in spec.joint_names]
     dt = 1.0 / spec.fps
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("qpos", "qvel", "pos", "rot", "vel", "angvel", "actor")}
-    for clip in clips:
+    for c, clip in enumerate(clips):
         if clip.frames < 2:
             raise ValueError(f"clip '{clip.kind}' has {clip.frames} frame(s); tracking needs at least 2")
-        qpos = qpos_from_clip(model, spec, clip)
+        qpos_c = qpos_from_clip(model, spec, clip) if qpos is None else qpos[c]
         # The reactor's joints as the sim body holds them (equal to the clip's when the heights match).
         pos, rot = np.empty((clip.frames, len(body_ids), 3)), np.empty((clip.frames, len(body_ids), 3, 3))
         for t in range(clip.frames):
-            data.qpos[:] = qpos[t]
+            data.qpos[:] = qpos_c[t]
             mujoco.mj_kinematics(model, data)
             pos[t], rot[t] = data.xpos[body_ids], data.xmat[body_ids].reshape(-1, 3, 3)
         qvel = np.zeros((clip.frames, model.nv))
         for t in range(clip.frames - 1):
-            mujoco.mj_differentiatePos(model, qvel[t], dt, qpos[t], qpos[t + 1])
+            mujoco.mj_differentiatePos(model, qvel[t], dt, qpos_c[t], qpos_c[t + 1])
         qvel[-1] = qvel[-2]
-        parts["qpos"].append(qpos)
+        parts["qpos"].append(qpos_c)
         parts["qvel"].append(qvel)
         parts["pos"].append(pos)
         parts["rot"].append(rot)

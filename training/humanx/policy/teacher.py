@@ -45,7 +45,7 @@ class BalanceTeacher:
         m = env.model
         self.floor = m.geom("floor").id
         self.jac_p, self.jac_r = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-        # per leg: the bodies that touch the floor, the body the Jacobian is taken on, its actuators and their dofs
+        # per leg: the bodies that touch the floor, the ankle body (the Jacobians' body), its actuators and their dofs
         self.legs = []
         act_dof = m.jnt_dofadr[m.actuator_trnid[:, 0]]
         for side in ("left", "right"):
@@ -102,7 +102,8 @@ class BalanceTeacher:
             tau = np.zeros(m.nu)
             if stance.any():
                 w = self.wrench(d, env.refs.qpos[f], env.refs.qvel[f])
-                share = np.where(stance, load, 0.0) / np.where(stance, load, 0.0).sum()
+                share = np.where(stance, load, 0.0)
+                share /= share.sum()
                 for k in np.flatnonzero(stance):
                     _, body, acts_k, dofs_k = self.legs[k]
                     mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[env.pelvis], body)
@@ -110,13 +111,12 @@ class BalanceTeacher:
             # Swing legs: a virtual force pulls the ankle toward the reference's. Without it the
             # PD tracker's swing lags and steps land short (measured: walk_at 0 -> 3 of 9 clips).
             for k in np.flatnonzero(~stance):
-                _, body, acts_k, dofs_k = self.legs[k]
-                j = env.body_ids[self.ankles[k]]
+                _, ankle, acts_k, dofs_k = self.legs[k]
                 vel = np.zeros(6)
-                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, j, vel, 0)
-                fs = g.swing_kp * (env.refs.pos[f, self.ankles[k]] - d.xpos[j]) + g.swing_kd * (env.refs.vel[f, self.ankles[k]] - vel[3:])
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, ankle, vel, 0)
+                fs = g.swing_kp * (env.refs.pos[f, self.ankles[k]] - d.xpos[ankle]) + g.swing_kd * (env.refs.vel[f, self.ankles[k]] - vel[3:])
                 fs *= min(1.0, g.swing_max / max(np.linalg.norm(fs), 1e-9))
-                mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[j], body)
+                mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[ankle], ankle)
                 tau[acts_k] += self.jac_p[:, dofs_k].T @ fs
             acts[i] = tau / self.kp / env.spec.action_scale
         return acts

@@ -42,7 +42,7 @@ import torch
 from tqdm import tqdm
 
 from ..cli import MODELS_DIR
-from ..data.clip import Clip, DataError, load_clips
+from ..data.clip import ARRAYS, Clip, DataError, load_clips
 from .distill import DistillConfig, distill
 from .env import EnvConfig, TrackingEnv
 from .export import export_policy
@@ -193,8 +193,7 @@ def load_reference_clips(cfg: PolicyTrainConfig, extra: bool = False) -> list[Cl
 
 def hold_last_pose(clip: Clip, frames: int) -> Clip:
     """The clip followed by `frames` copies of its last frame."""
-    pad = {k: np.concatenate([v, np.repeat(v[-1:], frames, axis=0)])
-           for k in ("positions", "angles", "root_pos", "root_rot") if (v := getattr(clip, k)) is not None}
+    pad = {k: np.concatenate([v, np.repeat(v[-1:], frames, axis=0)]) for k in ARRAYS if (v := getattr(clip, k)) is not None}
     return dataclasses.replace(clip, **pad)
 
 
