@@ -58,9 +58,19 @@ export async function ddimSample(sc: PlannerSidecar, denoise: Denoiser, input: S
   return x0;
 }
 
-/** Standard normal samples (Box–Muller) from a seeded xorshift generator, so a plan can be replayed. */
+/**
+ * Standard normal samples (Box–Muller) from a seeded xorshift generator, so a plan can be replayed.
+ *
+ * The seed is hashed first (murmur3's finaliser): the page seeds plans 1, 2, 3, … and xorshift
+ * started from small, close seeds gives small, close first draws — the first noise values were
+ * +4 σ in every early plan and moved together from plan to plan (the pelvis features of the first
+ * planned frame), a shared bias that made the calm reactor walk off.
+ */
 export function gaussianNoise(n: number, seed: number, out = new Float32Array(n)): Float32Array {
-  let s = seed >>> 0 || 0x9e3779b9;
+  let s = seed >>> 0;
+  s = Math.imul(s ^ (s >>> 16), 0x85ebca6b);
+  s = Math.imul(s ^ (s >>> 13), 0xc2b2ae35);
+  s = (s ^ (s >>> 16)) >>> 0 || 0x9e3779b9;
   const uniform = () => {
     s ^= s << 13;
     s >>>= 0;

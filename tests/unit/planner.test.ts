@@ -8,6 +8,7 @@ import { forwardKinematics } from '../../src/core/fk';
 import { parseSkeletonText } from '../../src/core/skeleton';
 import { PoseIk } from '../../src/planner/ik';
 import { Representation } from '../../src/planner/representation';
+import { gaussianNoise } from '../../src/planner/sampler';
 import { ddimTimesteps, parseSidecar, parseSidecarText, SidecarError } from '../../src/planner/sidecar';
 
 const read = (p: string) => readFileSync(new URL(p, import.meta.url), 'utf8');
@@ -147,5 +148,26 @@ describe('IK: FK(IK(positions)) ≈ positions', () => {
       expect(ref[7 + i]).toBeGreaterThanOrEqual(skel.limits[2 * i] - 1e-12);
       expect(ref[7 + i]).toBeLessThanOrEqual(skel.limits[2 * i + 1] + 1e-12);
     }
+  });
+});
+
+describe('initial noise', () => {
+  test('plans seeded 1, 2, 3, … get independent standard normal noise, down to the first value', () => {
+    const seeds = 400, n = 8;
+    const draws = Array.from({ length: seeds }, (_, i) => gaussianNoise(n, i + 1));
+    for (let k = 0; k < n; k++) {
+      const v = draws.map((d) => d[k]);
+      const mean = v.reduce((a, b) => a + b, 0) / seeds;
+      const variance = v.reduce((a, b) => a + (b - mean) ** 2, 0) / seeds;
+      // value k of consecutive seeds: lag-1 correlation across plans
+      let c = 0;
+      for (let i = 1; i < seeds; i++) c += (v[i] - mean) * (v[i - 1] - mean);
+      c /= (seeds - 1) * variance;
+      expect(Math.abs(mean)).toBeLessThan(0.2); // 4 standard errors
+      expect(variance).toBeGreaterThan(0.75);
+      expect(variance).toBeLessThan(1.3);
+      expect(Math.abs(c)).toBeLessThan(0.2);
+    }
+    expect(gaussianNoise(n, 7)).toEqual(gaussianNoise(n, 7));
   });
 });
