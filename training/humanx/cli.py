@@ -80,7 +80,7 @@ def cmd_export(args: argparse.Namespace) -> None:
     from .planner.export import export
 
     try:
-        onnx_path, json_path = export(Path(args.checkpoint), Path(args.out), args.steps)
+        onnx_path, json_path = export(Path(args.checkpoint), Path(args.out), args.steps, args.cfg_scale)
     except (DataError, ValueError) as e:
         raise UserError(str(e)) from None
     print(f"wrote {onnx_path} and {json_path}; browser fixtures: python scripts/make-planner-fixtures.py")
@@ -116,6 +116,32 @@ def cmd_react(args: argparse.Namespace) -> None:
         keys = [k for k in rows[0] if k != "kind"]
         print("mean over clips (planned vs the clip's own reactor): "
               + ", ".join(f"{k} {np.mean([r[k] for r in rows]):.3f}" for k in keys))
+
+
+def cmd_calm(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from .data.clip import DataError
+    from .planner.react import Planner, calm
+
+    try:
+        planner = Planner(Path(args.model))
+        if not 1 <= args.stride <= planner.F:
+            raise DataError(f"stride {args.stride} must be in 1..{planner.F}")
+        if args.steps is not None:
+            planner.steps = args.steps
+        r = calm(planner, args.seconds, args.seeds, args.stride, args.distance)
+    except DataError as e:
+        raise UserError(str(e)) from None
+    print(f"{args.model}: no prompt, still actor {args.distance} m away, re-planned every {args.stride} frames, "
+          f"{planner.steps} DDIM steps, {args.seeds} seeds")
+    print("   s | drift p50 | drift p90 | drift max | > 0.3 m | wrist rise p50 | wrist rise max | lowest pelvis")
+    seconds = r["drift_m"].shape[1]
+    for i, (d, w) in enumerate(zip(r["drift_m"].T, r["wrist_m"].T)):
+        if (i + 1) % 5 == 0 or i + 1 == seconds:
+            print(f"{i + 1:4d} | {np.median(d):9.3f} | {np.quantile(d, 0.9):9.3f} | {d.max():9.3f} | "
+                  f"{int((d > 0.3).sum()):3d}/{len(d):<3d} | {np.median(w):14.3f} | {w.max():14.3f} | "
+                  f"{r['pelvis_m'][:, : i + 1].min():.3f}")
 
 
 def cmd_bench_planner(args: argparse.Namespace) -> None:
@@ -503,6 +529,7 @@ def _add_planner_parsers(sub) -> None:
     e.add_argument("--checkpoint", required=True)
     e.add_argument("--out", default=str(MODELS_DIR))
     e.add_argument("--steps", type=int, help="DDIM steps the browser runs (default: the training config's)")
+    e.add_argument("--cfg-scale", type=float, help="classifier-free guidance scale of prompted plans (default: the training config's)")
     e.set_defaults(func=cmd_export)
     r = sub.add_parser("react", help="offline reaction: plan a reactor for an actor motion")
     r.add_argument("--actor", required=True, help="clip .npz (person 0 is the actor) or motion JSON")
@@ -517,6 +544,14 @@ def _add_planner_parsers(sub) -> None:
     r.add_argument("--all", action="store_true",
                    help="every clip of the .npz (each with its own first prompt) and print metrics vs its reactor")
     r.set_defaults(func=cmd_react)
+    c = sub.add_parser("calm", help="the page's calm case offline: drift of an unprompted reactor facing a still actor")
+    c.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"))
+    c.add_argument("--seconds", type=float, default=30.0)
+    c.add_argument("--seeds", type=int, default=20)
+    c.add_argument("--stride", type=int, default=10, help="re-plan every S frames (the page's default)")
+    c.add_argument("--steps", type=int, help="DDIM steps (default: the sidecar's)")
+    c.add_argument("--distance", type=float, default=1.5, help="metres between the two (the page's start)")
+    c.set_defaults(func=cmd_calm)
     bp = sub.add_parser("bench-planner", help="planner benchmarks: generator min/h, training it/s, plan latency, file size -> docs/benchmarks.md")
     bp.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"))
     bp.add_argument("--config", help="training config JSON whose it/s to measure (default: shipped)")

@@ -146,8 +146,10 @@ def test_schedule_probability(tmp_path):
     assert [schedule_probability(i, cfg) for i in (0, 99, 100, 125, 149, 150, 169)] == [0, 0, 0, 0.5, 49 / 50, 1, 1]
 
 
-def test_mixed_phase_feeds_the_models_own_samples_back(tmp_path, clips, table):
-    cfg = tiny_cfg(tmp_path, lr=0.0, supervised_iters=0, mixed_iters=0, rollout_iters=1)  # p = 1, weights frozen
+@pytest.mark.parametrize("stride", [10, 40])
+def test_mixed_phase_feeds_the_models_own_samples_back(tmp_path, clips, table, stride):
+    # p = 1, weights frozen; stride 40 = F is the paper's chaining of whole windows
+    cfg = tiny_cfg(tmp_path, lr=0.0, supervised_iters=0, mixed_iters=0, rollout_iters=1, stride=stride)
     tr = Trainer(cfg, clips, table)
     tr.rng = np.random.default_rng(5)
     gen_state = tr.gen.get_state()
@@ -162,16 +164,19 @@ def test_mixed_phase_feeds_the_models_own_samples_back(tmp_path, clips, table):
     h, _, tf = window_features(seg[:, :H], seg[:, H : H + F], tr.norm)
     tr.gen.set_state(gen_state)
     plan = sample_plan(tr.model, tr.diffusion, h, text, mask, cfg.sampler_steps, generator=tr.gen)
-    sampled = R.recover(tr.norm.inverse(plan), tf)[:, -H:]
+    S, kept = stride, min(stride, H)  # the window's first S frames continue the history
+    assert seg.shape[1] == H + (cfg.windows - 1) * S + F
+    sampled = R.recover(tr.norm.inverse(plan), tf)[:, S - kept : S]
     hist2 = out["histories"][1]
-    assert torch.allclose(hist2[:, :, REACTOR], sampled[:, :, REACTOR], atol=1e-5)
-    assert torch.equal(hist2[:, :, ACTOR], seg[:, F : H + F, ACTOR])  # the real actor, not ŷ
-    assert (hist2[:, :, REACTOR] - seg[:, F : H + F, REACTOR]).abs().max() > 1e-2  # not ground truth
+    assert torch.allclose(hist2[:, -kept:, REACTOR], sampled[:, :, REACTOR], atol=1e-5)
+    assert torch.equal(hist2[:, : H - kept], seg[:, S : H])  # the older frames: the GT history, moved on
+    assert torch.equal(hist2[:, :, ACTOR], seg[:, S : H + S, ACTOR])  # the real actor, not ŷ
+    assert (hist2[:, -kept:, REACTOR] - seg[:, H + S - kept : H + S, REACTOR]).abs().max() > 1e-2  # not ground truth
     tr.iteration, tr.cfg.supervised_iters = 0, 10  # p = 0: ground truth all the way
     tr.rng = np.random.default_rng(5)
     out0 = tr.train_iteration()
     assert out0["p"] == 0.0
-    assert torch.equal(out0["histories"][1], seg[:, F : F + H]) and torch.equal(out0["histories"][2], seg[:, 2 * F : 2 * F + H])
+    assert torch.equal(out0["histories"][1], seg[:, S : S + H]) and torch.equal(out0["histories"][2], seg[:, 2 * S : 2 * S + H])
 
 
 def test_training_reduces_loss(tmp_path, clips, table):
@@ -266,3 +271,41 @@ def test_standing_start_is_the_default_pose_facing_the_actor(clips):
     left_to_right = r[0, j["right_hip"], [0, 2]] - r[0, j["left_hip"], [0, 2]]
     facing = np.array([left_to_right[1], -left_to_right[0]])  # Y-up, the body's left +X at yaw 0: left→right (-1, 0) is forward (0, 1)
     assert facing @ to_actor > 0.9 * np.linalg.norm(facing)
+
+
+def test_calm_measures_the_drift_of_the_replanned_reactor():
+    from humanx.planner.react import calm
+
+    class Walker:  # a planner whose every plan walks the reactor 1 cm per frame along +x
+        H, F = 20, 40
+        rng = None
+
+        def plan(self, history, text):
+            assert text is None and history.shape == (20, 2, 22, 3)
+            step = np.zeros((40, 2, 22, 3), np.float32)
+            step[..., 0] = 0.01 * np.arange(1, 41)[:, None, None]
+            return history[-1][None] + step
+
+    r = calm(Walker(), seconds=3, seeds=2, stride=10)
+    assert r["drift_m"].shape == (2, 3)
+    # the first planned frame is the start: 29 frames walked by the end of second 1, 89 by second 3
+    assert np.allclose(r["drift_m"][:, 0], 0.29, atol=1e-4) and np.allclose(r["drift_m"][:, 2], 0.89, atol=1e-4)
+    assert np.allclose(r["pelvis_m"], r["pelvis_m"][0, 0]) and np.allclose(r["wrist_m"], 0.0, atol=1e-6)
+
+
+def test_kind_weights_change_how_often_a_kind_is_drawn(clips, table):
+    import dataclasses
+
+    from humanx.data.clip import DataError
+    from humanx.planner.train import Windows
+
+    kinds = ["a" if i % 2 else "b" for i in range(len(clips))]
+    mixed = [dataclasses.replace(c, kind=k) for c, k in zip(clips, kinds)]
+    drawn = lambda w: [w.clips[i].kind for i in np.random.default_rng(0).choice(len(w.clips), 2000, p=w.weights)]
+    even = drawn(Windows(mixed, 60, table))
+    heavy = drawn(Windows(mixed, 60, table, {"a": 4.0}))
+    assert 0.4 < even.count("a") / 2000 < 0.6 and heavy.count("a") / 2000 > 0.75
+    assert "b" not in drawn(Windows(mixed, 60, table, {"b": 0.0}))
+    with pytest.raises(DataError, match="idle"):
+        Windows(mixed, 60, table, {"idle": 2.0})
+

@@ -39,6 +39,29 @@ def test_generate_train_export_react(tmp_path, data, capsys):
     meta = json.loads((models / "planner.json").read_text())
     assert meta["training"]["data"]["source"] == ["procedural"]
     assert meta["training"]["iterations"] == len(rows) - 1
+    assert meta["stride_default"] == cfg.get("stride", 10) == meta["training"]["stride"]
+
+    # the export reads back as PyTorch weights (fine-tuning a shipped model without its checkpoint)
+    import torch
+
+    from humanx.planner.export import import_onnx
+
+    state, mc, norm = import_onnx(models / "planner.onnx")
+    ckpt = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert mc.to_dict() == ckpt["config"]["model"]
+    assert all(torch.allclose(state[k], v, atol=1e-6) for k, v in ckpt["model"].items())
+    assert torch.allclose(norm.mean, ckpt["norm"]["mean"]) and torch.allclose(norm.std, ckpt["norm"]["std"])
+    tune = dict(cfg, out=str(tmp_path / "tune"), init=str(models / "planner.onnx"), supervised_iters=0, mixed_iters=0,
+                rollout_iters=2, windows=4)
+    (tmp_path / "tune.json").write_text(json.dumps(tune))
+    assert main(["train", "--config", str(tmp_path / "tune.json")]) == 0
+    tuned = torch.load(tmp_path / "tune" / "checkpoint.pt", weights_only=False)
+    assert tuned["iteration"] == 2 and torch.equal(tuned["norm"]["mean"], ckpt["norm"]["mean"])
+
+    capsys.readouterr()
+    assert main(["calm", "--model", str(models / "planner.onnx"), "--seconds", "5", "--seeds", "2"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert table[-1].split("|")[0].strip() == "5" and len(table[-1].split("|")) == 8
 
     assert main(["react", "--actor", str(data / "test.npz"), "--out", str(tmp_path / "react"),
                  "--model", str(models / "planner.onnx"), "--prompt", "wave back at them"]) == 0

@@ -51,6 +51,57 @@ def load_checkpoint(path: Path):
     return model, cfg, R.Normalizer(s["norm"]["mean"], s["norm"]["std"]), s
 
 
+def import_onnx(path: Path) -> tuple[dict, ModelConfig, R.Normalizer]:
+    """An exported planner back as PyTorch: (state dict, ModelConfig, Normalizer) from planner.onnx and the
+    planner.json beside it, checked against onnxruntime like an export, so a shipped model can be fine-tuned
+    without its training checkpoint. The exporter names most initialisers after their parameters; a
+    Linear's weight is the (transposed) matrix of the MatMul feeding the Add of its named bias, and a
+    parameter used as `p[None]` is the one unnamed initialiser of that shape."""
+    from onnx import numpy_helper
+
+    path = Path(path)
+    try:
+        proto = onnx.load(str(path))
+        meta = json.loads(path.with_suffix(".json").read_text())
+        net = meta["network"]
+        mc = ModelConfig(**{k: net[k] for k in ModelConfig.__dataclass_fields__})
+        norm = R.Normalizer(torch.tensor(meta["normalisation"]["mean"]), torch.tensor(meta["normalisation"]["std"]))
+    except FileNotFoundError as e:
+        raise DataError(f"{e.filename}: no such file") from None
+    except Exception as e:
+        raise DataError(f"{path}: not an exported planner ({type(e).__name__}: {e})") from None
+    init = {i.name: numpy_helper.to_array(i) for i in proto.graph.initializer}
+    made_by = {o: n for n in proto.graph.node for o in n.output}
+    adds = {}
+    for n in proto.graph.node:
+        if n.op_type == "Add":
+            for i in n.input:
+                adds.setdefault(i, []).append(n)
+    model = Denoiser(mc)
+    state = {}
+    for key, ref in model.state_dict().items():
+        shape = tuple(ref.shape)
+        found = init.get(key)
+        if found is None and key.endswith(".weight"):
+            for add in adds.get(key[: -len("weight")] + "bias", []):
+                mm = made_by.get(next(i for i in add.input if not i.endswith(".bias")))
+                mats = [init[i] for i in mm.input if i in init] if mm is not None and mm.op_type == "MatMul" else []
+                if mats:
+                    found = mats[0].T
+        if found is None:
+            same = [a for n, a in init.items() if n.startswith("onnx::") and a.shape == (1, *shape)]
+            found = same[0][0] if len(same) == 1 else None
+        if found is None or tuple(found.shape) != shape:
+            raise DataError(f"{path}: no weights for {key} {list(shape)} in the graph")
+        state[key] = torch.from_numpy(np.ascontiguousarray(found))
+    model.load_state_dict(state)
+    model.eval()
+    err = parity_error(model, proto.SerializeToString())
+    if err >= PARITY_TOL:
+        raise DataError(f"{path}: the weights read back differ from the graph by {err:.2e}")
+    return state, mc, norm
+
+
 def example_inputs(mc: ModelConfig, batch: int, seed: int = 0) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     text = rng.standard_normal((batch, mc.text_dim)).astype(np.float32)
@@ -158,7 +209,7 @@ def sidecar(cfg: TrainConfig, norm: R.Normalizer, ckpt: dict, latency: dict, val
         "fps": 30,
         "history": mc.history,
         "future": mc.future,
-        "stride_default": 10,
+        "stride_default": cfg.stride,
         "frames_per_token": mc.frames_per_token,
         "features": {
             "dim": mc.feature_dim,
@@ -184,13 +235,15 @@ def sidecar(cfg: TrainConfig, norm: R.Normalizer, ckpt: dict, latency: dict, val
         "training": {"data": {**d, "note": "trained on the SYNTHETIC procedural two-person data set, not motion capture"},
                      "iterations": ckpt["iteration"],
                      "phases": {"supervised": cfg.supervised_iters, "mixed": cfg.mixed_iters, "rollout": cfg.rollout_iters},
-                     "windows": cfg.windows, "batch": cfg.batch, "validation": val},
+                     "windows": cfg.windows, "stride": cfg.stride, "init": cfg.init, "batch": cfg.batch,
+                     "kind_weights": cfg.kind_weights, "validation": val},
         "latency": latency,
     }
 
 
-def export(checkpoint: Path, out_dir: Path, steps: int | None = None) -> tuple[Path, Path]:
-    """steps overrides the DDIM steps the browser runs (training rollouts used cfg.sampler_steps)."""
+def export(checkpoint: Path, out_dir: Path, steps: int | None = None, cfg_scale: float | None = None) -> tuple[Path, Path]:
+    """steps overrides the DDIM steps the browser runs (training rollouts used cfg.sampler_steps), cfg_scale
+    the guidance scale of prompted plans (it does not enter training: the null prompt is trained by dropout)."""
     model, cfg, norm, ckpt = load_checkpoint(checkpoint)
     if not cfg.canonical or cfg.drop_features:
         raise DataError(f"{checkpoint}: an ablation checkpoint (canonical={cfg.canonical}, dropped "
@@ -199,6 +252,10 @@ def export(checkpoint: Path, out_dir: Path, steps: int | None = None) -> tuple[P
     if steps is not None:
         Diffusion(cfg.diffusion_steps).timesteps(steps)  # validates the range
         cfg.sampler_steps = steps
+    if cfg_scale is not None:
+        if not cfg_scale > 0:
+            raise DataError(f"cfg scale must be positive, got {cfg_scale}")
+        cfg.cfg_scale = cfg_scale
     data = to_onnx_bytes(model)
     latency = plan_latency(data, cfg.model, cfg.sampler_steps, cfg.cfg_scale)
     val = _last_validation(Path(checkpoint).parent / "log.csv")

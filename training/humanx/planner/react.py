@@ -98,6 +98,36 @@ def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int =
     return np.stack(out).astype(np.float32)
 
 
+def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int = 10, distance: float = 1.5) -> dict:
+    """The page's calm case offline: no prompt, a still actor `distance` m away, the reactor standing facing
+    them; the planner re-plans every `stride` frames from its own plan (the page's loop under PD tracking).
+    -> per seed and whole second (seeds, seconds): "drift_m", the largest horizontal pelvis drift from the
+    start so far; "wrist_m", the most either wrist has risen relative to the pelvis so far (a reactor
+    that stands in place but lifts a hand is not calm either); "pelvis_m", the pelvis height."""
+    H = planner.H
+    T = int(round(seconds * FPS))
+    actor = np.repeat(standing_reactor(np.zeros((1, len(JOINT_NAMES), 3), np.float32), 1, 0.0), H + T, 0)
+    wrists = [JOINT_NAMES.index("left_wrist"), JOINT_NAMES.index("right_wrist")]
+    drift, wrist, pelvis = [], [], []
+    for seed in range(seeds):
+        planner.rng = np.random.default_rng(seed)
+        out = list(standing_reactor(actor, H, distance))
+        while len(out) < H + T:
+            t = len(out)
+            hist = np.stack([actor[t - H : t], np.stack(out[t - H : t])], 1)
+            out.extend(planner.plan(hist, None)[:stride, REACTOR])
+        x = np.stack(out)[H : H + T]
+        root = x[:, 0]
+        d = np.maximum.accumulate(np.linalg.norm(root[:, [0, 2]] - root[0, [0, 2]], axis=-1))
+        lift = x[:, wrists, 1] - root[:, None, 1]
+        w = np.maximum.accumulate((lift - lift[0]).max(1))
+        at = np.arange(FPS - 1, T, FPS)
+        drift.append(d[at])
+        wrist.append(w[at])
+        pelvis.append(root[at, 1])
+    return {"drift_m": np.array(drift), "wrist_m": np.array(wrist), "pelvis_m": np.array(pelvis)}
+
+
 def write_motion(path: Path, reactor: np.ndarray, prompt: str | None, source: str, actor_clip: int = 0) -> None:
     """The reactor's motion as the project's JSON at `path` and as BVH beside it (same stem).
     The BVH skeleton is the reactor's body as its first (given, not planned) frame shows it."""

@@ -1,8 +1,13 @@
 """Scheduled training of the reaction diffusion planner (supplementary B.1, Alg. 2), top to bottom.
 
-Each iteration draws N consecutive interaction windows per batch sample. Window
-i's history is the last H frames of window i-1's content; its future is the
-next F frames. Window 1's history is ground truth. After the gradient step on
+Each iteration draws N consecutive interaction windows per batch sample, S frames
+apart (S = `stride`, the browser's re-plan stride): window i's history is the last
+H frames before it, the first S of them taken from window i-1's content; its future
+is the next F frames. Window 1's history is ground truth. (The paper chains whole
+windows, S = F; the page keeps only S = 10 frames of each plan, and a planner trained
+on whole windows drifts under that loop: still, unprompted, with a still actor,
+it raised a hand and walked up to the actor after ~12 s, every seed, while at
+S = F it stood for 30 s.) After the gradient step on
 window i, each sample's history for window i+1 is, with probability p, built
 from the model's own full DDIM sample (recovered to world, the reactor x̂ kept,
 the predicted actor ŷ replaced by the real actor y^i, Alg. 2 line 23) and
@@ -41,6 +46,9 @@ class TrainConfig:
     sampler_steps: int = 10  # DDIM steps of the full sampling loop (rollouts, export default)
     cfg_scale: float = 1.0  # classifier-free guidance scale used at inference (sidecar)
     windows: int = 3  # N consecutive windows per sample
+    stride: int = 10  # S: frames of each window's plan kept before the next (the browser's default re-plan stride)
+    init: str | None = None  # an exported planner.onnx to start from (weights and normaliser), e.g. to fine-tune
+    kind_weights: dict[str, float] = field(default_factory=dict)  # clip kind -> how much more often its windows are drawn
     supervised_iters: int = 2000
     mixed_iters: int = 2000
     rollout_iters: int = 1000
@@ -122,15 +130,20 @@ def load_data(path: str | Path) -> list[Clip]:
 
 
 class Windows:
-    """Samples segments of H + N*F consecutive frames, with one prompt per segment."""
+    """Samples segments of `length` consecutive frames (H history + the windows' futures), one prompt each;
+    `kind_weights` draws the windows of some clip kinds more (or less) often than their share of frames."""
 
-    def __init__(self, clips: list[Clip], length: int, text_table: dict[str, np.ndarray]):
+    def __init__(self, clips: list[Clip], length: int, text_table: dict[str, np.ndarray], kind_weights: dict | None = None):
+        kind_weights = kind_weights or {}
+        unknown = set(kind_weights) - {c.kind for c in clips}
+        if unknown:
+            raise DataError(f"kind_weights names kinds the data lacks: {sorted(unknown)}")
         self.clips = [c for c in clips if c.frames >= length]
         if not self.clips:
             raise DataError(f"no clip is at least {length} frames ({length / FPS:.1f} s) long")
         self.length, self.text_table = length, text_table
-        starts = [c.frames - length + 1 for c in self.clips]
-        self.weights = np.array(starts, np.float64) / sum(starts)
+        w = np.array([(c.frames - length + 1) * kind_weights.get(c.kind, 1.0) for c in self.clips], np.float64)
+        self.weights = w / w.sum()
 
     def sample(self, n: int, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """-> world positions (n, L, 2, 22, 3), text embeddings (n, 384), text mask (n,)."""
@@ -250,13 +263,23 @@ class Trainer:
         train, val = split_clips(clips, cfg.val_fraction)
         table = text_embeddings if text_embeddings is not None else text_table(clips)
         H, F = cfg.model.history, cfg.model.future
-        self.train_windows = Windows(train, H + cfg.windows * F, table)
+        if not 1 <= cfg.stride <= F:
+            raise DataError(f"stride {cfg.stride} must be in 1..{F} (the planned frames)")
+        self.train_windows = Windows(train, H + (cfg.windows - 1) * cfg.stride + F, table, cfg.kind_weights)
         self.val_windows = Windows(val, H + F, table)
         self.diffusion = Diffusion(cfg.diffusion_steps)
         self.model = Denoiser(cfg.model)
+        if cfg.init:
+            from .export import import_onnx
+
+            state, mc, self.norm = import_onnx(Path(cfg.init))
+            if mc != cfg.model:
+                raise DataError(f"{cfg.init}: its network {mc.to_dict()} is not the config's {cfg.model.to_dict()}")
+            self.model.load_state_dict(state)
+        else:
+            self.norm = self._fit_normalizer()
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         self.iteration = 0
-        self.norm = self._fit_normalizer()
         self.val_batch = self._fixed_val_batch()
         self.data_description = {
             "source": sorted({c.source for c in clips}),
@@ -264,6 +287,10 @@ class Trainer:
             "hours": round(sum(c.frames for c in clips) / FPS / 3600, 3),
             "kinds": sorted({c.kind for c in clips}),
         }
+        if cfg.init:  # the file may be overwritten by this run's own export: name its content
+            import hashlib
+
+            self.data_description["init_sha256"] = hashlib.sha256(Path(cfg.init).read_bytes()).hexdigest()
         info = Path(cfg.data) / "info.json"
         if info.exists():  # the procedural generator's own description of the set
             meta = json.loads(info.read_text())
@@ -294,9 +321,10 @@ class Trainer:
         p = schedule_probability(self.iteration, cfg)
         hist_world = seg[:, :H]  # Z <- {x^0, y^0}
         histories, logs = [], []
+        S = cfg.stride
         for i in range(1, cfg.windows + 1):
             histories.append(hist_world)
-            fut_world = seg[:, H + (i - 1) * F : H + i * F]
+            fut_world = seg[:, H + (i - 1) * S : H + (i - 1) * S + F]
             h, z0, tf = window_features(hist_world, fut_world, self.norm, cfg.canonical, cfg.drop_features)
             t = torch.randint(0, self.diffusion.T, (cfg.batch,))
             z_t = self.diffusion.q_sample(z0, t, torch.randn_like(z0))
@@ -309,12 +337,12 @@ class Trainer:
             logs.append({"loss": loss.item(), **parts})
             if i == cfg.windows:
                 break
-            content = fut_world.clone()  # window i's content: GT unless its sample is fed back
+            content = fut_world[:, :S].clone()  # window i's first S frames: GT unless its sample is fed back
             use = torch.from_numpy(self.rng.random(cfg.batch) < p)
             if use.any():
                 plan = sample_plan(self.model, self.diffusion, h[use], text[use], mask[use], cfg.sampler_steps, generator=self.gen)
-                world = R.recover(self.norm.inverse(plan), tf[use])
-                world[:, :, ACTOR] = fut_world[use][:, :, ACTOR]  # ŷ -> real actor y^i
+                world = R.recover(self.norm.inverse(plan), tf[use])[:, :S]
+                world[:, :, ACTOR] = fut_world[use][:, :S, ACTOR]  # ŷ -> real actor y^i
                 content[use] = world
             hist_world = torch.cat([hist_world, content], 1)[:, -H:]
         self.iteration += 1
