@@ -43,7 +43,7 @@ function trace(page, { seconds = Infinity, clipTail = null } = {}) {
     for (;;) {
       await new Promise((r) => requestAnimationFrame(r));
       const s = h.state();
-      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode });
+      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride });
       if (clipTail !== null && clipEnd === null && (!s.clip || s.clip.done)) clipEnd = s.simTime;
       if (s.simTime - t0 >= seconds || (clipEnd !== null && s.simTime - clipEnd >= clipTail)) return out;
     }
@@ -162,7 +162,8 @@ describe('closed loop: the planner drives the reactor', () => {
     const actorMoved = Math.max(...tr.map((f) => dist(f.a[J.pelvis], tr[0].a[J.pelvis])));
     const plans = tr.at(-1).plans - tr[0].plans;
     const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
-    console.log(`calm: largest pelvis drift ${drift.toFixed(3)} m in ${(tr.at(-1).t - tr[0].t).toFixed(1)} s over ${plans} plans; lowest head ${minHead.toFixed(2)} m`);
+    const used = [...new Set(tr.map((f) => `${f.steps}/${f.stride}`))];
+    console.log(`calm: largest pelvis drift ${drift.toFixed(3)} m in ${(tr.at(-1).t - tr[0].t).toFixed(1)} s over ${plans} plans (DDIM steps/stride used: ${used}); lowest head ${minHead.toFixed(2)} m`);
     assert.ok(actorMoved < 0.02, `the actor moved ${actorMoved} m`);
     assert.ok(flat(tr[0].r[J.pelvis], [0, 0, 0]) < 0.1 && flat(tr[0].a[J.pelvis], tr[0].r[J.pelvis]) > 1.4, 'the reactor stands at home, facing the actor 1.5 m away');
     assert.ok(plans >= 10, `only ${plans} plans in ${CALM_S} s: the planner was not driving the reactor`);
