@@ -144,6 +144,30 @@ def cmd_calm(args: argparse.Namespace) -> None:
                   f"{r['pelvis_m'][:, : i + 1].min():.3f}")
 
 
+def cmd_answers(args: argparse.Namespace) -> None:
+    import json
+
+    import numpy as np
+
+    from .data.clip import DataError, load_clips
+    from .planner.react import Planner, answers
+
+    try:
+        planner = Planner(Path(args.model))
+        presets = json.loads((Path(args.model).parent / "prompts.json").read_text())
+        r = answers(planner, load_clips(Path(args.test)), presets)
+    except FileNotFoundError as e:
+        raise UserError(f"{e.filename}: no such file") from None
+    except DataError as e:
+        raise UserError(str(e)) from None
+    w, h = r["wave"], r["handshake"]
+    print(f"{args.model} on {args.test} (the page's preset prompts, guidance scale {planner.cfg_scale:g}):")
+    print(f"  wave back:     reactor wrist above its head in {int((w > 0).sum())}/{len(w)} wave clips "
+          f"(highest above head: median {np.median(w):+.3f} m, worst {w.min():+.3f} m)")
+    print(f"  shake my hand: a reactor wrist within 0.25 m of the actor's right wrist in {int((h < 0.25).sum())}/{len(h)} "
+          f"handshake clips (closest: median {np.median(h):.3f} m, worst {h.max():.3f} m)")
+
+
 def cmd_bench_planner(args: argparse.Namespace) -> None:
     from .planner.bench import bench
 
@@ -552,6 +576,10 @@ def _add_planner_parsers(sub) -> None:
     c.add_argument("--steps", type=int, help="DDIM steps (default: the sidecar's)")
     c.add_argument("--distance", type=float, default=1.5, help="metres between the two (the page's start)")
     c.set_defaults(func=cmd_calm)
+    an = sub.add_parser("answers", help="the page's prompted quality tests offline: wave back / shake my hand on the test clips")
+    an.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"), help="planner.onnx (prompts.json beside it)")
+    an.add_argument("--test", default="data/procedural/test.npz")
+    an.set_defaults(func=cmd_answers)
     bp = sub.add_parser("bench-planner", help="planner benchmarks: generator min/h, training it/s, plan latency, file size -> docs/benchmarks.md")
     bp.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"))
     bp.add_argument("--config", help="training config JSON whose it/s to measure (default: shipped)")

@@ -63,6 +63,18 @@ def test_generate_train_export_react(tmp_path, data, capsys):
     table = capsys.readouterr().out.splitlines()
     assert table[-1].split("|")[0].strip() == "5" and len(table[-1].split("|")) == 8
 
+    # the prompted quality tests offline, with preset embeddings from the prompts.json beside the model
+    v = np.random.default_rng(0).standard_normal((2, 384))
+    presets = [{"label": k, "text": k, "kind": k, "embedding": (e / np.linalg.norm(e)).tolist()} for k, e in zip(["wave", "handshake"], v)]
+    (models / "prompts.json").write_text(json.dumps(presets))
+    assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz")]) == 0
+    out = capsys.readouterr().out
+    kinds = [c.kind for c in load_clips(data / "train.npz")]
+    assert f"/{kinds.count('wave')} wave clips" in out and f"/{kinds.count('handshake')} handshake clips" in out
+    (models / "prompts.json").write_text(json.dumps(presets[:1]))
+    assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz")]) == 2
+    assert "no handshake preset" in capsys.readouterr().err
+
     assert main(["react", "--actor", str(data / "test.npz"), "--out", str(tmp_path / "react"),
                  "--model", str(models / "planner.onnx"), "--prompt", "wave back at them"]) == 0
     motion = json.loads((tmp_path / "react" / "test_reactor.json").read_text())

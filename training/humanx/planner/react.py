@@ -70,8 +70,10 @@ def standing_reactor(actor: np.ndarray, frames: int, distance: float = 1.0) -> n
     return np.repeat((body + pelvis)[None], frames, 0).astype(np.float32)
 
 
-def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int = 10, start: str = "clip") -> np.ndarray:
-    """-> reactor world positions (T, 22, 3) for the clip's actor motion."""
+def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int = 10, start: str = "clip",
+          embedding: np.ndarray | None = None) -> np.ndarray:
+    """-> reactor world positions (T, 22, 3) for the clip's actor motion; `embedding`: the prompt's text
+    embedding already made (e.g. a preset's from prompts.json) instead of `prompt`."""
     H, F = planner.H, planner.F
     actor = clip.positions[:, ACTOR]
     T = len(actor)
@@ -83,8 +85,8 @@ def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int =
         reactor = clip.positions[:H, REACTOR].copy()
     else:
         reactor = standing_reactor(actor, H)
-    text = None
-    if prompt:
+    text = embedding
+    if prompt and text is None:
         from .text import embed
 
         text = embed([prompt])[0]
@@ -126,6 +128,30 @@ def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int =
         wrist.append(w[at])
         pelvis.append(root[at, 1])
     return {"drift_m": np.array(drift), "wrist_m": np.array(wrist), "pelvis_m": np.array(pelvis)}
+
+
+def answers(planner: Planner, clips: list[Clip], presets: list[dict]) -> dict[str, np.ndarray]:
+    """The page's two prompted quality tests offline: every clip of kind "wave" played as the actor with the
+    wave preset, every "handshake" clip with the handshake preset (embeddings from prompts.json), the reactor
+    starting from the clip's own first H frames. -> {"wave": the highest either reactor wrist rose above its
+    head (m, > 0 passes), "handshake": the closest reactor wrist came to the actor's right wrist (m)}."""
+    j = {n: JOINT_NAMES.index(n) for n in ("head", "left_wrist", "right_wrist")}
+    out = {}
+    for kind in ("wave", "handshake"):
+        preset = next((p for p in presets if p.get("kind") == kind), None)
+        if preset is None:
+            raise DataError(f"prompts.json has no {kind} preset")
+        text = np.asarray(preset["embedding"], np.float32)
+        values = []
+        for clip in (c for c in clips if c.kind == kind):
+            x = react(planner, clip, embedding=text)
+            if kind == "wave":
+                values.append((x[:, [j["left_wrist"], j["right_wrist"]], 1].max(1) - x[:, j["head"], 1]).max())
+            else:
+                hand = clip.positions[:, ACTOR, j["right_wrist"]]
+                values.append(np.linalg.norm(x[:, [j["left_wrist"], j["right_wrist"]]] - hand[:, None], axis=-1).min())
+        out[kind] = np.array(values)
+    return out
 
 
 def write_motion(path: Path, reactor: np.ndarray, prompt: str | None, source: str, actor_clip: int = 0) -> None:
