@@ -82,6 +82,8 @@ export interface PlannerInfo {
   steps: number | null;
   stride: number | null;
   restarts: number;
+  /** a standby worker has the model loaded: a failed planner is replaced without a reload */
+  standbyReady: boolean;
   plansMade: number;
   /** s since the followed plan's history ended; null without a plan */
   planAge: number | null;

@@ -243,6 +243,11 @@ export class PlannerClient {
     return { ...this.settings };
   }
 
+  /** Whether the standby worker has loaded the model (a failure then costs a message, not a WASM load). */
+  get standbyReady(): boolean {
+    return !!this.spare?.ready;
+  }
+
   /** Seconds since the followed plan's history ended (how old the reactor's plan is now); null without a plan. */
   planAge(): number | null {
     return this.plan ? this.simTime - this.plan.histEnd : null;

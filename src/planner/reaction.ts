@@ -146,7 +146,7 @@ export class Reaction {
     const p = this.planner, plan = this.plan, ms = this.recentMs();
     return {
       mode: this.mode, backend: p?.backend ?? null, steps: p?.steps ?? null, stride: p?.stride ?? null, restarts: p?.restarts ?? 0,
-      plansMade: p?.plansMade ?? 0, planAge: p?.planAge() ?? null, lastMs: plan ? { ...plan.ms } : null,
+      standbyReady: p?.standbyReady ?? false, plansMade: p?.plansMade ?? 0, planAge: p?.planAge() ?? null, lastMs: plan ? { ...plan.ms } : null,
       msP50: ms?.p50 ?? null, msP95: ms?.p95 ?? null, message: p?.message ?? null, error: this.error,
       historySim: p?.simWeight ?? 1,
     };

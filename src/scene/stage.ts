@@ -17,16 +17,10 @@ export class Stage {
   readonly xrRig = new THREE.Group();
   readonly xrCamera = new THREE.PerspectiveCamera(70, 1, 0.05, 100);
 
-  /** shadows drawn (off on a software rasteriser, e.g. a headless browser's SwiftShader) */
-  readonly shadows: boolean;
-
   constructor(container: HTMLElement) {
     this.renderer = new THREE.WebGLRenderer({ antialias: true });
     this.renderer.setPixelRatio(Math.min(window.devicePixelRatio, 2));
-    // On the CPU the 2048² soft shadow map cost most of each frame and held the cores the physics and
-    // planner workers need (1.5 fps, plans 100-250 ms on 2 cores): no shadows there.
-    this.shadows = !softwareRasteriser(this.renderer);
-    this.renderer.shadowMap.enabled = this.shadows;
+    this.renderer.shadowMap.enabled = true;
     this.renderer.shadowMap.type = THREE.PCFSoftShadowMap;
     this.renderer.xr.enabled = true;
     container.appendChild(this.renderer.domElement);
@@ -89,12 +83,4 @@ export class Stage {
   render(): void {
     this.renderer.render(this.scene, this.renderer.xr.isPresenting ? this.xrCamera : this.camera);
   }
-}
-
-/** Whether WebGL runs on a CPU rasteriser (SwiftShader, llvmpipe), from the unmasked renderer string. */
-function softwareRasteriser(renderer: THREE.WebGLRenderer): boolean {
-  const gl = renderer.getContext();
-  const info = gl.getExtension('WEBGL_debug_renderer_info');
-  const name = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
-  return /swiftshader|llvmpipe|softpipe|software/i.test(name);
 }

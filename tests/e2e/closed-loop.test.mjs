@@ -172,7 +172,9 @@ describe('closed loop: the planner drives the reactor', () => {
 
   test('the planner worker killed mid-run: the reactor falls back to standing with a notice and plans again within 2 s', async () => {
     await fresh(page, null);
-    const s0 = await until(page, (s) => ['full', 'degraded'].includes(s.planner.mode), null, { what: 'a running planner' });
+    // the page in steady state: the standby worker loads the model in the background after the first start
+    const s0 = await until(page, (s) => ['full', 'degraded'].includes(s.planner.mode) && s.planner.standbyReady, null,
+      { timeout: 30_000, what: 'a running planner with its standby loaded' });
     const ms = await page.evaluate(async () => {
       const h = window.humanx, r0 = h.state().planner.restarts, t0 = performance.now();
       h.crashPlannerWorker('kill');
