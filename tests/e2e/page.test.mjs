@@ -123,7 +123,7 @@ describe('desktop page', () => {
     const s0 = await state(page);
     await page.evaluate(() => window.humanx.crashPhysicsWorker('hang'));
     const s1 = await until(page, (s) => s.workerRestarts === s0.workerRestarts + 1, null, { timeout: 5000, what: 'a restart after the hang' });
-    // the replacement worker loads MuJoCo's WASM again while the planner runs: on 2 busy cores that took 8-12 s
+    // the replacement worker loads MuJoCo's WASM again while the planner runs: on 2 busy cores that took more than 8 s
     await until(page, (s) => s.simTime > s1.simTime + 0.5, null, { timeout: 20_000, what: 'sim time after the hang' });
   });
 

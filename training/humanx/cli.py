@@ -126,8 +126,6 @@ def cmd_calm(args: argparse.Namespace) -> None:
 
     try:
         planner = Planner(Path(args.model))
-        if not 1 <= args.stride <= planner.F:
-            raise DataError(f"stride {args.stride} must be in 1..{planner.F}")
         if args.steps is not None:
             planner.steps = args.steps
         r = calm(planner, args.seconds, args.seeds, args.stride, args.distance)

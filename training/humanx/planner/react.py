@@ -109,16 +109,12 @@ def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int =
     H = planner.H
     T = int(round(seconds * FPS))
     actor = np.repeat(standing_reactor(np.zeros((1, len(JOINT_NAMES), 3), np.float32), 1, 0.0), H + T, 0)
+    scene = Clip(np.stack([actor, np.repeat(standing_reactor(actor, 1, distance), H + T, 0)], 1), [], "idle")
     wrists = [JOINT_NAMES.index("left_wrist"), JOINT_NAMES.index("right_wrist")]
     drift, wrist, pelvis = [], [], []
     for seed in range(seeds):
         planner.rng = np.random.default_rng(seed)
-        out = list(standing_reactor(actor, H, distance))
-        while len(out) < H + T:
-            t = len(out)
-            hist = np.stack([actor[t - H : t], np.stack(out[t - H : t])], 1)
-            out.extend(planner.plan(hist, None)[:stride, REACTOR])
-        x = np.stack(out)[H : H + T]
+        x = react(planner, scene, stride=stride)[H:]
         root = x[:, 0]
         d = np.maximum.accumulate(np.linalg.norm(root[:, [0, 2]] - root[0, [0, 2]], axis=-1))
         lift = x[:, wrists, 1] - root[:, None, 1]
