@@ -80,7 +80,7 @@ def cmd_export(args: argparse.Namespace) -> None:
     from .planner.export import export
 
     try:
-        onnx_path, json_path = export(Path(args.checkpoint), Path(args.out), args.steps, args.cfg_scale)
+        onnx_path, json_path = export(Path(args.checkpoint), Path(args.out), args.steps, args.cfg_scale, args.stride)
     except (DataError, ValueError) as e:
         raise UserError(str(e)) from None
     print(f"wrote {onnx_path} and {json_path}; browser fixtures: python scripts/make-planner-fixtures.py")
@@ -131,7 +131,7 @@ def cmd_calm(args: argparse.Namespace) -> None:
         r = calm(planner, args.seconds, args.seeds, args.stride, args.distance)
     except DataError as e:
         raise UserError(str(e)) from None
-    print(f"{args.model}: no prompt, still actor {args.distance} m away, re-planned every {args.stride} frames, "
+    print(f"{args.model}: no prompt, still actor {args.distance} m away, re-planned every {args.stride or planner.stride} frames, "
           f"{planner.steps} DDIM steps, {args.seeds} seeds")
     print("   s | drift p50 | drift p90 | drift max | > 0.3 m | wrist rise p50 | wrist rise max | lowest pelvis")
     seconds = r["drift_m"].shape[1]
@@ -448,7 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--data", default="data/procedural/train.npz")
     pr.add_argument("--out", default="data/rollouts/train.npz")
     pr.add_argument("--clips", type=int, default=400, help="clips, evenly spread (0 = all)")
-    pr.add_argument("--stride", type=int, default=10)
+    pr.add_argument("--stride", type=int, help="re-plan every S frames (default: the sidecar's, the page's)")
     pr.add_argument("--seed", type=int, default=0)
     pr.set_defaults(func=cmd_policy_rollouts)
     ep = sub.add_parser("export-policy", help="export a policy run's checkpoint (finished or not) to policy.onnx + policy.json")
@@ -552,6 +552,8 @@ def _add_planner_parsers(sub) -> None:
     e.add_argument("--out", default=str(MODELS_DIR))
     e.add_argument("--steps", type=int, help="DDIM steps the browser runs (default: the training config's)")
     e.add_argument("--cfg-scale", type=float, help="classifier-free guidance scale of prompted plans (default: the training config's)")
+    e.add_argument("--stride", type=int, help="frames between the page's re-plans, the sidecar's stride_default "
+                   "(default: PAGE_STRIDE of planner/export.py; the training stride is the config's)")
     e.set_defaults(func=cmd_export)
     r = sub.add_parser("react", help="offline reaction: plan a reactor for an actor motion")
     r.add_argument("--actor", required=True, help="clip .npz (person 0 is the actor) or motion JSON")
@@ -559,7 +561,7 @@ def _add_planner_parsers(sub) -> None:
     r.add_argument("--prompt", help="text prompt (default: unconditioned)")
     r.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"))
     r.add_argument("--clip", type=int, default=0, help="which clip of a .npz archive")
-    r.add_argument("--stride", type=int, default=10, help="re-plan every S frames")
+    r.add_argument("--stride", type=int, help="re-plan every S frames (default: the sidecar's, the page's)")
     r.add_argument("--start", choices=["clip", "standing"], default="clip",
                    help="reactor's first H frames: the clip's person 1, or a standing body facing the actor")
     r.add_argument("--seed", type=int, default=0)
@@ -570,7 +572,7 @@ def _add_planner_parsers(sub) -> None:
     c.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"))
     c.add_argument("--seconds", type=float, default=30.0)
     c.add_argument("--seeds", type=int, default=20)
-    c.add_argument("--stride", type=int, default=10, help="re-plan every S frames (the page's default)")
+    c.add_argument("--stride", type=int, help="re-plan every S frames (default: the sidecar's, the page's)")
     c.add_argument("--steps", type=int, help="DDIM steps (default: the sidecar's)")
     c.add_argument("--distance", type=float, default=1.5, help="metres between the two (the page's start)")
     c.set_defaults(func=cmd_calm)

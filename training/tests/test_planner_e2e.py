@@ -39,7 +39,15 @@ def test_generate_train_export_react(tmp_path, data, capsys):
     meta = json.loads((models / "planner.json").read_text())
     assert meta["training"]["data"]["source"] == ["procedural"]
     assert meta["training"]["iterations"] == len(rows) - 1
-    assert meta["stride_default"] == cfg.get("stride", 10) == meta["training"]["stride"]
+    # the page's re-plan stride is the export's, whatever stride training chained its windows at
+    from humanx.planner.export import PAGE_STRIDE
+
+    assert meta["stride_default"] == PAGE_STRIDE and meta["training"]["stride"] == cfg.get("stride", 10)
+    assert main(["export", "--checkpoint", str(tmp_path / "run" / "checkpoint.pt"), "--out", str(tmp_path / "m7"),
+                 "--stride", "7"]) == 0
+    assert json.loads((tmp_path / "m7" / "planner.json").read_text())["stride_default"] == 7
+    assert main(["export", "--checkpoint", str(tmp_path / "run" / "checkpoint.pt"), "--out", str(tmp_path / "m0"),
+                 "--stride", "0"]) != 0
 
     # the export reads back as PyTorch weights (fine-tuning a shipped model without its checkpoint)
     import torch

@@ -194,7 +194,14 @@ def plan_latency(data: bytes, mc: ModelConfig, steps: int, cfg_scale: float, rep
             "steps": steps, "cfg_scale": cfg_scale, "threads": 1, "runtime": f"onnxruntime {ort.__version__} CPU"}
 
 
-def sidecar(cfg: TrainConfig, norm: R.Normalizer, ckpt: dict, latency: dict, val: dict, size: int) -> dict:
+# Frames between the page's re-plans unless `export --stride` says otherwise (issue #4's default). It is a
+# property of the shipped loop, not of training: a planner trained on windows chained every 40 frames is
+# still re-planned every 10 in the page.
+PAGE_STRIDE = 10
+
+
+def sidecar(cfg: TrainConfig, norm: R.Normalizer, ckpt: dict, latency: dict, val: dict, size: int,
+            stride: int = PAGE_STRIDE) -> dict:
     from .text import ENCODER_NAME, PACKAGE
 
     mc = cfg.model
@@ -209,7 +216,7 @@ def sidecar(cfg: TrainConfig, norm: R.Normalizer, ckpt: dict, latency: dict, val
         "fps": 30,
         "history": mc.history,
         "future": mc.future,
-        "stride_default": cfg.stride,
+        "stride_default": stride,
         "frames_per_token": mc.frames_per_token,
         "features": {
             "dim": mc.feature_dim,
@@ -241,10 +248,15 @@ def sidecar(cfg: TrainConfig, norm: R.Normalizer, ckpt: dict, latency: dict, val
     }
 
 
-def export(checkpoint: Path, out_dir: Path, steps: int | None = None, cfg_scale: float | None = None) -> tuple[Path, Path]:
+def export(checkpoint: Path, out_dir: Path, steps: int | None = None, cfg_scale: float | None = None,
+           stride: int | None = None) -> tuple[Path, Path]:
     """steps overrides the DDIM steps the browser runs (training rollouts used cfg.sampler_steps), cfg_scale
-    the guidance scale of prompted plans (it does not enter training: the null prompt is trained by dropout)."""
+    the guidance scale of prompted plans (it does not enter training: the null prompt is trained by dropout),
+    stride the frames between the page's re-plans (the sidecar's stride_default; training's is cfg.stride)."""
     model, cfg, norm, ckpt = load_checkpoint(checkpoint)
+    stride = PAGE_STRIDE if stride is None else stride
+    if not 1 <= stride <= cfg.model.future:
+        raise DataError(f"stride {stride} must be in 1..{cfg.model.future} (the planned frames)")
     if not cfg.canonical or cfg.drop_features:
         raise DataError(f"{checkpoint}: an ablation checkpoint (canonical={cfg.canonical}, dropped "
                         f"{list(cfg.drop_features)}); the browser's feature layout assumes neither")
@@ -259,7 +271,7 @@ def export(checkpoint: Path, out_dir: Path, steps: int | None = None, cfg_scale:
     data = to_onnx_bytes(model)
     latency = plan_latency(data, cfg.model, cfg.sampler_steps, cfg.cfg_scale)
     val = _last_validation(Path(checkpoint).parent / "log.csv")
-    meta = sidecar(cfg, norm, ckpt, latency, val, len(data))
+    meta = sidecar(cfg, norm, ckpt, latency, val, len(data), stride)
     meta["training"]["rollout_sampler_steps"] = trained_steps
     out_dir.mkdir(parents=True, exist_ok=True)
     onnx_path, json_path = out_dir / "planner.onnx", out_dir / "planner.json"

@@ -40,6 +40,7 @@ class Planner:
         self.norm = R.Normalizer(torch.tensor(m["normalisation"]["mean"]), torch.tensor(m["normalisation"]["std"]))
         self.diffusion = Diffusion(m["diffusion"]["T"])
         self.steps, self.cfg_scale = m["diffusion"]["steps"], m["cfg_scale"]
+        self.stride = m["stride_default"]  # the page's re-plan stride
         self.rng = np.random.default_rng(seed)
 
     def plan(self, history: np.ndarray, text: np.ndarray | None) -> np.ndarray:
@@ -70,11 +71,13 @@ def standing_reactor(actor: np.ndarray, frames: int, distance: float = 1.0) -> n
     return np.repeat((body + pelvis)[None], frames, 0).astype(np.float32)
 
 
-def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int = 10, start: str = "clip",
+def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int | None = None, start: str = "clip",
           embedding: np.ndarray | None = None) -> np.ndarray:
     """-> reactor world positions (T, 22, 3) for the clip's actor motion; `embedding`: the prompt's text
-    embedding already made (e.g. a preset's from prompts.json) instead of `prompt`."""
+    embedding already made (e.g. a preset's from prompts.json) instead of `prompt`; `stride` defaults to the
+    sidecar's (the page's)."""
     H, F = planner.H, planner.F
+    stride = planner.stride if stride is None else stride
     actor = clip.positions[:, ACTOR]
     T = len(actor)
     if T < H + 1:
@@ -100,7 +103,7 @@ def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int =
     return np.stack(out).astype(np.float32)
 
 
-def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int = 10, distance: float = 1.5) -> dict:
+def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int | None = None, distance: float = 1.5) -> dict:
     """The page's calm case offline: no prompt, a still actor `distance` m away, the reactor standing facing
     them; the planner re-plans every `stride` frames from its own plan (the page's loop under PD tracking).
     -> per seed and whole second (seeds, seconds): "drift_m", the largest horizontal pelvis drift from the

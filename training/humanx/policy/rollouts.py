@@ -49,7 +49,7 @@ def reference_clip(clip: Clip, reactor: np.ndarray, prompt: str | None, source: 
     return out, float(np.linalg.norm(fk - reactor, axis=-1).mean())
 
 
-def rollout_clips(planner_path: Path, clips: list[Clip], stride: int = 10, prompted: float = 0.5, seed: int = 0,
+def rollout_clips(planner_path: Path, clips: list[Clip], stride: int | None = None, prompted: float = 0.5, seed: int = 0,
                   progress: bool = True) -> tuple[list[Clip], dict]:
     """One planner roll-out per clip; returns the clips and the mean FK error of the angle conversion (m)."""
     planner = Planner(Path(planner_path), seed=seed)
@@ -61,4 +61,4 @@ def rollout_clips(planner_path: Path, clips: list[Clip], stride: int = 10, promp
         out.append(ref)
         fk_err.append(err)
     return out, {"clips": len(out), "fk_error_m": float(np.mean(fk_err)) if fk_err else 0.0,
-                 "planner": str(planner_path), "stride": stride, "prompted_share": prompted, "seed": seed}
+                 "planner": str(planner_path), "stride": stride or planner.stride, "prompted_share": prompted, "seed": seed}
