@@ -8,7 +8,9 @@
  * another folder (tests point it at public/test-fixtures/); ?planner=/folder/
  * loads planner.onnx, planner.json, prompts.json and text-encoder/ from another
  * folder (default: the models folder); ?xr=emulate installs the IWER emulated
- * Quest 3 (&devui=0 leaves out its desktop controls).
+ * Quest 3 (&devui=0 leaves out its desktop controls); ?timescale=0.5 runs the
+ * whole page (physics, actor, planner's deadlines) at half speed, for machines too
+ * slow for real time (a software-rendered headless browser on 2 cores).
  */
 
 import './ui/ui.css';
@@ -87,7 +89,11 @@ async function boot(): Promise<void> {
   const skel = files.skeleton;
   const geoms = parseBodyGeoms(files.xml, files.xmlFile, skel.bodyNames);
   const tracker = params.get('tracker');
-  const physics = await PhysicsClient.create({ ...files, settings: tracker === 'pd' || tracker === 'policy' ? { tracker } : {} });
+  const asked = Number(params.get('timescale') ?? 1);
+  const timeScale = asked > 0 && asked <= 1 ? asked : 1;
+  const physics = await PhysicsClient.create({
+    ...files, settings: { ...(tracker === 'pd' || tracker === 'policy' ? { tracker } : {}), timeScale },
+  });
   let state = physics.read();
   for (const t0 = performance.now(); state.seq < 0; state = physics.read()) {
     if (performance.now() - t0 > 15_000) throw new PhysicsLoadError(files.xmlFile, 'physics published no state within 15 s');
@@ -111,6 +117,8 @@ async function boot(): Promise<void> {
   const hud = new Hud(document.body, physics.getSettings().assist, (v) => physics.setSettings({ assist: v }),
     physics.getSettings().tracker, (t) => physics.setSettings({ tracker: t }));
   if (policyNotice) notices.show(policyNotice, 'warn');
+  if (timeScale !== asked) notices.show(`?timescale=${params.get('timescale')}: want a number in (0, 1]; running in real time`, 'warn');
+  else if (timeScale !== 1) notices.show(`Running at ${timeScale}× real time (?timescale)`);
   createHelp(document.body);
   const headBody = skel.bodyNames.indexOf('head');
   const xr = await XRSessions.create(stage.renderer, stage.xrRig,
@@ -193,10 +201,11 @@ async function boot(): Promise<void> {
   // The actor moves on its own clock at the control rate, not per rendered frame: where frames are
   // slow (a weak GPU; headless Chromium renders 1–2 fps on a busy 2-core box) the physics and the
   // planner still see a person moving at real speed, not one that jumps once a second in slow motion.
+  // It runs at the physics' time scale, so a slowed-down page slows the person down with it.
   let actorMs = 0; // the actor clock's main-thread time since the last frame, counted into that frame's
   const moveActor = () => {
     const t0 = performance.now();
-    const dt = Math.min(0.1, (t0 - last) / 1000);
+    const dt = Math.min(0.1, (t0 - last) / 1000) * physics.getSettings().timeScale;
     last = t0;
     source().update(dt, pose);
     jointPositions(skel, pose, actorJoints);

@@ -123,7 +123,11 @@ export interface PlannerClientOptions extends PlannerFiles {
 const defaultWorker = (): WorkerLike =>
   new Worker(new URL('../../workers/planner/worker.ts', import.meta.url), { type: 'module', name: 'planner' });
 
-/** A plan slower than this share of the stride's period makes the planner degrade; faster than LOW lets it recover. */
+/**
+ * A plan that takes more than this share of the stride's period makes the planner degrade; under LOW
+ * (RECOVER_AFTER times running) lets it recover. Measured in simulated time, the physics' clock: where
+ * the page runs slower than real time (settings.timeScale) a plan has as much more wall time.
+ */
 const HIGH = 0.6, LOW = 0.25;
 const RECOVER_AFTER = 3;
 const KEEP = 300;
@@ -159,7 +163,7 @@ export class PlannerClient {
   private framesSince = 0;
   private current: Float64Array;
   private text: Float32Array | null = null;
-  private inFlight: { id: number; sentAt: number; histEnd: number; prompted: boolean } | null = null;
+  private inFlight: { id: number; sentAt: number; simSent: number; histEnd: number; prompted: boolean } | null = null;
   private nextId = 1;
   private fastRun = 0;
   /** failures since the last plan: what the back-off and giving up count */
@@ -367,7 +371,7 @@ export class PlannerClient {
 
   private request(): void {
     const id = this.nextId++;
-    this.inFlight = { id, sentAt: performance.now(), histEnd: this.lastFrameTime, prompted: this.text !== null };
+    this.inFlight = { id, sentAt: performance.now(), simSent: this.simTime, histEnd: this.lastFrameTime, prompted: this.text !== null };
     this.framesSince = 0;
     const history = this.history.slice();
     const msg: ToPlanner = { type: 'plan', id, history, text: this.text, steps: this.steps, seed: id };
@@ -403,19 +407,19 @@ export class PlannerClient {
     this.failStreak = 0;
     keep(this.planMs, wall);
     keep(this.ageAtUse, plan.ageAtUse);
-    this.adapt(wall);
+    this.adapt(now - req.simSent);
     this.emit('plan', plan);
   }
 
-  /** Fewer steps, then a longer stride, when plans eat the stride's period; back again when they are fast. */
-  private adapt(wall: number): void {
-    const period = (1000 * this.stride) / this.sidecar.fps;
+  /** Fewer steps, then a longer stride, when plans eat the stride's period (sim s); back again when they are fast. */
+  private adapt(took: number): void {
+    const period = this.stride / this.sidecar.fps;
     const maxStride = Math.max(this.settings.stride, this.sidecar.future - 2 * this.settings.fade);
-    if (wall > HIGH * period) {
+    if (took > HIGH * period) {
       this.fastRun = 0;
       if (this.steps > 1) this.steps = Math.max(1, Math.floor(this.steps / 2));
       else this.stride = Math.min(maxStride, this.stride + 5);
-    } else if (wall < LOW * period && ++this.fastRun >= RECOVER_AFTER) {
+    } else if (took < LOW * period && ++this.fastRun >= RECOVER_AFTER) {
       this.fastRun = 0;
       if (this.stride > this.settings.stride) this.stride = Math.max(this.settings.stride, this.stride - 5);
       else if (this.steps < this.sidecar.steps) this.steps = Math.min(this.sidecar.steps, this.steps + 1);

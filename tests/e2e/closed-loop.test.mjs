@@ -10,9 +10,9 @@
 //  - wave back: the highest reactor wrist above the reactor's head while and after the actor waves;
 //  - calm: the largest horizontal pelvis drift in 10 s with no prompt and a still actor.
 //
-// The three quality tests are a gate the shipped planner does not pass reliably yet
-// (see the README), so `npm test` (CI) skips them and `npm run test:quality` runs them; the
-// thresholds are the issue's and are not to be loosened to let a weak model through.
+// Calm runs in CI. Handshake and wave back are a gate the shipped planner does not pass
+// reliably yet (see the README), so `npm test` (CI) skips them and `npm run test:quality` runs
+// them; the thresholds are the issue's and are not to be loosened to let a weak model through.
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
@@ -31,6 +31,11 @@ const HAND_WITHIN_S = 3;
 const DRIFT_M = 0.3;
 const CALM_S = 10;
 const RECOVER_MS = 2000;
+// The quality tests run the page in slow motion (?timescale): on CI's 2 cores Chromium renders in
+// software at 1–2 fps and the planner got 4–9 plans in 3.5 s instead of 10, so the tests measured the
+// machine's starvation rather than the model. Slowed down, the planner has the wall time a real device
+// gives it; the real-time side (plan ms, plan age at use) is `npm run bench`'s. HUMANX_TIMESCALE=1: real time.
+const TIME_SCALE = Number(process.env.HUMANX_TIMESCALE ?? 0.5);
 const QUALITY = process.env.HUMANX_QUALITY === '1' ? {} : { skip: 'quality gate: npm run test:quality' };
 const ctx = suite();
 const flat = (a, b) => Math.hypot(a[0] - b[0], a[2] - b[2]);
@@ -43,7 +48,10 @@ function trace(page, { seconds = Infinity, clipTail = null } = {}) {
     for (;;) {
       await new Promise((r) => requestAnimationFrame(r));
       const s = h.state();
-      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride });
+      // the followed plan's highest reactor wrist above its head: tells a plan that did not ask from a body that did not follow
+      const plan = h.plan(), J = { head: 15, lw: 20, rw: 21 };
+      const planAbove = plan ? Math.max(...plan.reactor.map((f) => Math.max(f[J.lw][1], f[J.rw][1]) - f[J.head][1])) : null;
+      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove });
       if (clipTail !== null && clipEnd === null && (!s.clip || s.clip.done)) clipEnd = s.simTime;
       if (s.simTime - t0 >= seconds || (clipEnd !== null && s.simTime - clipEnd >= clipTail)) return out;
     }
@@ -55,12 +63,16 @@ async function click(page, section, label) {
   await page.locator(`.prompt-panel .${section} button`, { hasText: new RegExp(`^${label}$`) }).click();
 }
 
-/** Reset the reactor (where it is, or 'home'), take the actor back to the puppet, set a preset by click. */
-async function fresh(page, preset, where = 'here') {
-  await page.evaluate((where) => {
+/**
+ * Reset the reactor (where it is, or 'home'), take the actor back to the puppet, set a preset by click;
+ * the page runs at `timeScale` from here on (the quality tests' slow motion, 1 for the others).
+ */
+async function fresh(page, preset, where = 'here', timeScale = 1) {
+  await page.evaluate(([where, timeScale]) => {
+    window.humanx.setSettings({ timeScale });
     window.humanx.stopClip();
     window.humanx.resetReactor(where);
-  }, where);
+  }, [where, timeScale]);
   if (preset) {
     await click(page, 'presets', preset);
     await until(page, (s, p) => s.promptState.source === 'preset' && s.prompt.toLowerCase() === p.toLowerCase(), preset, { what: `the preset "${preset}"` });
@@ -96,7 +108,7 @@ describe('closed loop: the planner drives the reactor', () => {
   });
 
   test('"shake my hand": an emulated person (IWER headset) walks up and offers a hand; the reactor\'s hand meets it within 3 s and it stays standing', QUALITY, async () => {
-    await fresh(page, 'Shake my hand');
+    await fresh(page, 'Shake my hand', 'home', TIME_SCALE);
     await page.evaluate(() => window.humanx.enterXR());
     await until(page, (s) => s.mode === 'emulated-xr' && s.actorSource === 'xr' && s.xrHead, null, { what: 'the XR session' });
     const s0 = await state(page);
@@ -104,7 +116,7 @@ describe('closed loop: the planner drives the reactor', () => {
     // to the distance people shake hands at (as in the procedural handshakes, pelvis to pelvis ≈ 0.6–0.7 m)
     for (let i = 0; i <= 16; i++) {
       await page.evaluate((z) => window.humanx.setHeadPose([0, 1.6, z]), -0.05 * i);
-      await sleep(100);
+      await sleep(100 / TIME_SCALE);
     }
     // and hold the right controller out at handshake height, 0.35 m in front of the head
     const t0 = await page.evaluate(() => {
@@ -134,28 +146,29 @@ describe('closed loop: the planner drives the reactor', () => {
   });
 
   test('"wave back": while the actor waves, the reactor\'s wrist rises above its head', QUALITY, async () => {
-    await fresh(page, 'Wave back');
+    await fresh(page, 'Wave back', 'here', TIME_SCALE);
     const s0 = await state(page);
     await click(page, 'clips', 'wave');
     await until(page, (s) => s.actorSource === 'clip', null, { what: 'the clip to play' });
     const tr = await trace(page, { clipTail: 2 });
     const above = Math.max(...tr.map((f) => Math.max(f.r[J.left_wrist][1], f.r[J.right_wrist][1]) - f.r[J.head][1]));
     const actorAbove = Math.max(...tr.map((f) => Math.max(f.a[J.left_wrist][1], f.a[J.right_wrist][1]) - f.a[J.head][1]));
-    console.log(`wave back: highest reactor wrist ${above >= 0 ? 'above' : 'below'} its head by ${Math.abs(above).toFixed(3)} m (the actor's: ${actorAbove.toFixed(3)} m); plans ${tr.at(-1).plans - tr[0].plans}`);
+    const planAbove = Math.max(...tr.map((f) => f.planAbove ?? -Infinity));
+    console.log(`wave back: highest reactor wrist ${above >= 0 ? 'above' : 'below'} its head by ${Math.abs(above).toFixed(3)} m (in the plans: ${planAbove.toFixed(3)} m; the actor's: ${actorAbove.toFixed(3)} m); plans ${tr.at(-1).plans - tr[0].plans}`);
     await page.screenshot({ path: join(ARTIFACTS, 'closed-loop-wave.png') });
     assert.ok(actorAbove > 0, 'the actor clip must wave above its head');
     assert.equal(tr.at(-1).resets, s0.resetCount, 'the reactor fell or was reset');
     assert.ok(above > 0, `the reactor's wrists stayed ${(-above).toFixed(3)} m below its head`);
   });
 
-  test('no prompt and a still actor: the reactor stays calm (no drift beyond 0.3 m in 10 s)', QUALITY, async () => {
+  test('no prompt and a still actor: the reactor stays calm (no drift beyond 0.3 m in 10 s)', async () => {
     await page.fill('.prompt-panel input', '');
     await page.press('.prompt-panel input', 'Enter');
     await until(page, (s) => s.promptState.source === 'none' && s.prompt === '', null, { what: 'the prompt to clear' });
     await page.evaluate(() => window.humanx.walkTo(0, 1.5));
     await until(page, (s) => s.walkTarget === null && s.actorSource === 'puppet', null, { timeout: 20_000, what: 'the actor to stand still' });
     // where the page starts: facing the actor 1.5 m away (after the other tests it may stand anywhere)
-    await fresh(page, null, 'home');
+    await fresh(page, null, 'home', TIME_SCALE);
     const tr = await trace(page, { seconds: CALM_S });
     const p0 = tr[0].r[J.pelvis];
     const drift = Math.max(...tr.map((f) => flat(f.r[J.pelvis], p0)));

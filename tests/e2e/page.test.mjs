@@ -184,6 +184,30 @@ describe('emulated headset (IWER)', () => {
   });
 });
 
+describe('slow motion (?timescale)', () => {
+  test('?timescale=0.5 runs physics at half the wall clock; a bad value is named and the page runs in real time', async () => {
+    const { page } = await open(ctx.browser, `${ctx.server.url}?timescale=0.5`, VIEW);
+    try {
+      assert.equal((await page.evaluate(() => window.humanx.settings())).timeScale, 0.5);
+      const s0 = await state(page), w0 = Date.now();
+      await new Promise((r) => setTimeout(r, 4000));
+      const s1 = await state(page), ratio = (s1.simTime - s0.simTime) / ((Date.now() - w0) / 1000);
+      // at most half speed (a busy machine may run slower still, never faster)
+      assert.ok(ratio > 0.1 && ratio < 0.6, `sim s per wall s ${ratio.toFixed(2)}`);
+      assert.ok(s1.notices.some((n) => /0\.5× real time/.test(n)), `notices: ${s1.notices}`);
+    } finally {
+      await page.close();
+    }
+    const { page: bad } = await open(ctx.browser, `${ctx.server.url}?timescale=fast`, VIEW);
+    try {
+      assert.equal((await bad.evaluate(() => window.humanx.settings())).timeScale, 1);
+      assert.ok((await state(bad)).notices.some((n) => /\?timescale=fast: want a number in \(0, 1\]/.test(n)));
+    } finally {
+      await bad.close();
+    }
+  });
+});
+
 describe('broken model files', () => {
   for (const [folder, file, reason] of [
     ['bad-skeleton', 'skeleton.json', /joints must be a list/],

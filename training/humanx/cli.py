@@ -153,13 +153,14 @@ def cmd_answers(args: argparse.Namespace) -> None:
     try:
         planner = Planner(Path(args.model))
         presets = json.loads((Path(args.model).parent / "prompts.json").read_text())
-        r = answers(planner, load_clips(Path(args.test)), presets)
+        r = answers(planner, load_clips(Path(args.test)), presets, args.start)
     except FileNotFoundError as e:
         raise UserError(f"{e.filename}: no such file") from None
     except DataError as e:
         raise UserError(str(e)) from None
     w, h = r["wave"], r["handshake"]
-    print(f"{args.model} on {args.test} (the page's preset prompts, guidance scale {planner.cfg_scale:g}):")
+    print(f"{args.model} on {args.test} (the page's preset prompts, guidance scale {planner.cfg_scale:g}, "
+          f"reactor starting from {'the clip' if args.start == 'clip' else 'a standing pose'}):")
     print(f"  wave back:     reactor wrist above its head in {int((w > 0).sum())}/{len(w)} wave clips "
           f"(highest above head: median {np.median(w):+.3f} m, worst {w.min():+.3f} m)")
     print(f"  shake my hand: a reactor wrist within 0.25 m of the actor's right wrist in {int((h < 0.25).sum())}/{len(h)} "
@@ -579,6 +580,8 @@ def _add_planner_parsers(sub) -> None:
     an = sub.add_parser("answers", help="the page's prompted quality tests offline: wave back / shake my hand on the test clips")
     an.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"), help="planner.onnx (prompts.json beside it)")
     an.add_argument("--test", default="data/procedural/test.npz")
+    an.add_argument("--start", choices=["clip", "standing"], default="clip",
+                    help="the reactor's first H frames: the clip's, or standing still facing the actor (the page's)")
     an.set_defaults(func=cmd_answers)
     bp = sub.add_parser("bench-planner", help="planner benchmarks: generator min/h, training it/s, plan latency, file size -> docs/benchmarks.md")
     bp.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"))

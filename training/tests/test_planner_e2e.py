@@ -79,6 +79,17 @@ def test_generate_train_export_react(tmp_path, data, capsys):
     out = capsys.readouterr().out
     kinds = [c.kind for c in load_clips(data / "train.npz")]
     assert f"/{kinds.count('wave')} wave clips" in out and f"/{kinds.count('handshake')} handshake clips" in out
+    assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz"),
+                 "--start", "standing"]) == 0
+    assert "starting from a standing pose" in capsys.readouterr().out
+    from humanx.planner.react import standing_scene
+
+    clip = load_clips(data / "train.npz")[0]
+    scene = standing_scene(clip)
+    still = scene.positions[:, 1]
+    assert np.array_equal(scene.positions[:, 0], clip.positions[:, 0]) and np.ptp(still, axis=0).max() == 0
+    gap = lambda p: np.linalg.norm(p[0, 0, 0, [0, 2]] - p[0, 1, 0, [0, 2]])  # noqa: E731
+    assert abs(gap(scene.positions) - gap(clip.positions)) < 1e-4
     (models / "prompts.json").write_text(json.dumps(presets[:1]))
     assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz")]) == 2
     assert "no handshake preset" in capsys.readouterr().err

@@ -129,11 +129,21 @@ def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int |
     return {"drift_m": np.array(drift), "wrist_m": np.array(wrist), "pelvis_m": np.array(pelvis)}
 
 
-def answers(planner: Planner, clips: list[Clip], presets: list[dict]) -> dict[str, np.ndarray]:
+def standing_scene(clip: Clip) -> Clip:
+    """The clip's actor with, as person 1, a reactor standing still in the default pose as far from the actor
+    as the clip's reactor starts, facing it: the page's idle reactor when a clip is played to it."""
+    gap = float(np.linalg.norm(clip.positions[0, ACTOR, 0, [0, 2]] - clip.positions[0, REACTOR, 0, [0, 2]]))
+    still = standing_reactor(clip.positions[:, ACTOR], len(clip.positions), gap)
+    return Clip(np.stack([clip.positions[:, ACTOR], still], 1), clip.texts, clip.kind)
+
+
+def answers(planner: Planner, clips: list[Clip], presets: list[dict], start: str = "clip") -> dict[str, np.ndarray]:
     """The page's two prompted quality tests offline: every clip of kind "wave" played as the actor with the
     wave preset, every "handshake" clip with the handshake preset (embeddings from prompts.json), the reactor
-    starting from the clip's own first H frames. -> {"wave": the highest either reactor wrist rose above its
-    head (m, > 0 passes), "handshake": the closest reactor wrist came to the actor's right wrist (m)}."""
+    starting from the clip's own first H frames (start "clip"), or standing still in the default pose as
+    far from the actor as the clip's reactor, facing it (start "standing": the page's idle reactor, which
+    has to begin the answer itself). -> {"wave": the highest either reactor wrist rose above its head (m,
+    > 0 passes), "handshake": the closest reactor wrist came to the actor's right wrist (m)}."""
     j = {n: JOINT_NAMES.index(n) for n in ("head", "left_wrist", "right_wrist")}
     out = {}
     for kind in ("wave", "handshake"):
@@ -143,7 +153,7 @@ def answers(planner: Planner, clips: list[Clip], presets: list[dict]) -> dict[st
         text = np.asarray(preset["embedding"], np.float32)
         values = []
         for clip in (c for c in clips if c.kind == kind):
-            x = react(planner, clip, embedding=text)
+            x = react(planner, standing_scene(clip) if start == "standing" else clip, embedding=text)
             if kind == "wave":
                 values.append((x[:, [j["left_wrist"], j["right_wrist"]], 1].max(1) - x[:, j["head"], 1]).max())
             else:
