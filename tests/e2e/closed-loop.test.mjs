@@ -42,20 +42,20 @@ const flat = (a, b) => Math.hypot(a[0] - b[0], a[2] - b[2]);
 
 /** Samples the page every frame for `seconds` of sim time (or until the clip ends + `tail` s). */
 function trace(page, { seconds = Infinity, clipTail = null } = {}) {
-  return page.evaluate(async ({ seconds, clipTail }) => {
+  return page.evaluate(async ({ seconds, clipTail, J }) => {
     const h = window.humanx, out = [], t0 = h.state().simTime;
     let clipEnd = null;
     for (;;) {
       await new Promise((r) => requestAnimationFrame(r));
       const s = h.state();
       // the followed plan's highest reactor wrist above its head: tells a plan that did not ask from a body that did not follow
-      const plan = h.plan(), J = { head: 15, lw: 20, rw: 21 };
-      const planAbove = plan ? Math.max(...plan.reactor.map((f) => Math.max(f[J.lw][1], f[J.rw][1]) - f[J.head][1])) : null;
+      const plan = h.plan();
+      const planAbove = plan ? Math.max(...plan.reactor.map((f) => Math.max(f[J.left_wrist][1], f[J.right_wrist][1]) - f[J.head][1])) : null;
       out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove });
       if (clipTail !== null && clipEnd === null && (!s.clip || s.clip.done)) clipEnd = s.simTime;
       if (s.simTime - t0 >= seconds || (clipEnd !== null && s.simTime - clipEnd >= clipTail)) return out;
     }
-  }, { seconds, clipTail: clipTail ?? null });
+  }, { seconds, clipTail: clipTail ?? null, J });
 }
 
 /** A real click on a button of the prompt panel. */
