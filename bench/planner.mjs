@@ -80,7 +80,7 @@ export function updatePlannerDocs(b) {
 \`npm run bench\`: the same ${b.scenario_s} s scenario with the planner driving the reactor (prompts switched
 between presets), measured through \`window.humanx.plannerStats()\`; "worker ms" is one full plan in the
 planner worker (features, ${p.ddim_steps.max}-step DDIM at most, IK of the reactor's 40 frames), "wall" adds the
-messaging and waiting on the main thread. The planner degrades (fewer DDIM steps, then a longer stride)
+messaging and waiting on the main thread. The planner degrades (a longer stride, then fewer DDIM steps)
 when plans eat the stride's period. Last run ${b.date}, ${b.machine}; backend ${p.backend}.
 
 | figure | value |

@@ -7,7 +7,7 @@
  *
  * Real-time discipline: update() never waits. While a plan is out, the reactor
  * keeps following the previous one. Plans that take too long make the planner
- * degrade (fewer DDIM steps, then a longer stride); fast plans make it recover.
+ * degrade (a longer stride, then fewer DDIM steps); fast plans make it recover.
  * A failure (worker crash, a hang found by the plan timeout, a death found by the
  * worker's heartbeat falling silent) drops the reference, so the reactor stands
  * idle, and the worker is restarted (from a standby that already loaded the
@@ -411,18 +411,24 @@ export class PlannerClient {
     this.emit('plan', plan);
   }
 
-  /** Fewer steps, then a longer stride, when plans eat the stride's period (sim s); back again when they are fast. */
+  /**
+   * A longer stride, then fewer DDIM steps, when plans eat the stride's period (sim s); back again
+   * (steps first) when they are fast. Stride first: one DDIM step plans clearly worse (Tab. 7 here:
+   * FID 0.63 against 0.46 at 2 steps; offline, the page's wave clip was answered from a standing start
+   * in 6 of 8 seeds at 1 step, 8 of 8 at 2) and buys little, the IK after the DDIM loop being half of
+   * a plan's time or more.
+   */
   private adapt(took: number): void {
     const period = this.stride / this.sidecar.fps;
     const maxStride = Math.max(this.settings.stride, this.sidecar.future - 2 * this.settings.fade);
     if (took > HIGH * period) {
       this.fastRun = 0;
-      if (this.steps > 1) this.steps = Math.max(1, Math.floor(this.steps / 2));
-      else this.stride = Math.min(maxStride, this.stride + 5);
+      if (this.stride < maxStride) this.stride = Math.min(maxStride, this.stride + 5);
+      else if (this.steps > 1) this.steps = Math.max(1, Math.floor(this.steps / 2));
     } else if (took < LOW * period && ++this.fastRun >= RECOVER_AFTER) {
       this.fastRun = 0;
-      if (this.stride > this.settings.stride) this.stride = Math.max(this.settings.stride, this.stride - 5);
-      else if (this.steps < this.sidecar.steps) this.steps = Math.min(this.sidecar.steps, this.steps + 1);
+      if (this.steps < this.sidecar.steps) this.steps = Math.min(this.sidecar.steps, this.steps + 1);
+      else if (this.stride > this.settings.stride) this.stride = Math.max(this.settings.stride, this.stride - 5);
     }
     this.mode = this.steps === this.sidecar.steps && this.stride === this.settings.stride ? 'full' : 'degraded';
   }

@@ -165,8 +165,12 @@ describe('closed loop: the planner drives the reactor', () => {
     await page.fill('.prompt-panel input', '');
     await page.press('.prompt-panel input', 'Enter');
     await until(page, (s) => s.promptState.source === 'none' && s.prompt === '', null, { what: 'the prompt to clear' });
-    await page.evaluate(() => window.humanx.walkTo(0, 1.5));
-    await until(page, (s) => s.walkTarget === null && s.actorSource === 'puppet', null, { timeout: 20_000, what: 'the actor to stand still' });
+    // the actor back at the start facing the reactor: the last hop is towards it (a hop longer than 0.3 m
+    // turns the puppet the way it walks; walking back from the handshake alone left its back to the reactor)
+    for (const z of [1.9, 1.5]) {
+      await page.evaluate((z) => window.humanx.walkTo(0, z), z);
+      await until(page, (s) => s.walkTarget === null && s.actorSource === 'puppet', null, { timeout: 20_000, what: 'the actor to stand still' });
+    }
     // where the page starts: facing the actor 1.5 m away (after the other tests it may stand anywhere)
     await fresh(page, null, 'home', TIME_SCALE);
     const tr = await trace(page, { seconds: CALM_S });

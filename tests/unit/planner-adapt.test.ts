@@ -1,6 +1,6 @@
 // PlannerClient's real-time discipline on a scripted worker and physics clock: plans that
-// take much of the stride's period in simulated time make it degrade (fewer DDIM steps, then
-// a longer stride), fast ones make it recover; a page slowed down (settings.timeScale < 1)
+// take much of the stride's period in simulated time make it degrade (a longer stride, then
+// fewer DDIM steps), fast ones make it recover; a page slowed down (settings.timeScale < 1)
 // gives the same wall latency less simulated time, so the planner keeps full quality there.
 import { readFileSync } from 'node:fs';
 import { expect, test } from 'vitest';
@@ -62,14 +62,22 @@ async function run(took: number, plans: number, client?: { c: PlannerClient; sta
   return { c, state, clock, seen };
 }
 
-test('slow plans (in sim time) degrade steps, then stride; fast plans recover both', async () => {
-  const stride = sc.strideDefault, period = stride / sc.fps;
-  const slow = await run(0.9 * period, 6);
-  expect(slow.seen[0].steps).toBe(Math.max(1, Math.floor(sc.steps / 2)));
-  expect(slow.seen.at(-1)!.steps).toBe(1);
-  expect(slow.seen.at(-1)!.stride).toBeGreaterThan(stride);
+test('slow plans (in sim time) lengthen the stride, then cut steps; fast plans recover both', async () => {
+  const stride = sc.strideDefault;
+  // each plan takes as long as the longest stride's period: slow at every stride
+  const probe = new PlannerClient({
+    model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel, standby: false,
+    physics: { pushReference: () => {}, clearReference: () => {}, read: () => createState(layoutForSkeleton(skel)) },
+    createWorker: () => scriptedWorker(() => {}),
+  });
+  const maxStride = Math.max(stride, sc.future - 2 * probe.getSettings().fade);
+  probe.dispose();
+  const slow = await run(maxStride / sc.fps, 12);
+  expect(slow.seen[0]).toEqual({ steps: sc.steps, stride: stride + 5 });
+  expect(slow.seen.find((s) => s.steps < sc.steps)?.stride).toBe(maxStride);
+  expect(slow.seen.at(-1)).toEqual({ steps: 1, stride: maxStride });
   expect(slow.c.mode).toBe('degraded');
-  const fast = await run(0.05 * period, 40, slow);
+  const fast = await run(0.05 * stride / sc.fps, 40, slow);
   expect(fast.seen.at(-1)).toEqual({ steps: sc.steps, stride });
   expect(fast.c.mode).toBe('full');
   slow.c.dispose();
