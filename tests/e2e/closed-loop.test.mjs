@@ -34,8 +34,10 @@ const RECOVER_MS = 2000;
 // The quality tests run the page in slow motion (?timescale): on CI's 2 cores Chromium renders in
 // software at 1–2 fps and the planner got 4–9 plans in 3.5 s instead of 10, so the tests measured the
 // machine's starvation rather than the model. Slowed down, the planner has the wall time a real device
-// gives it; the real-time side (plan ms, plan age at use) is `npm run bench`'s. HUMANX_TIMESCALE=1: real time.
-const TIME_SCALE = Number(process.env.HUMANX_TIMESCALE ?? 0.5);
+// gives it; the real-time side (plan ms, plan age at use) is `npm run bench`'s. 0.25: at 0.5 a fresh-clone
+// CI run still stretched the stride to 25 frames and the calm test came to 0.292 m of its 0.3.
+// HUMANX_TIMESCALE=1: real time.
+const TIME_SCALE = Number(process.env.HUMANX_TIMESCALE ?? 0.25);
 const QUALITY = process.env.HUMANX_QUALITY === '1' ? {} : { skip: 'quality gate: npm run test:quality' };
 const ctx = suite();
 const flat = (a, b) => Math.hypot(a[0] - b[0], a[2] - b[2]);
