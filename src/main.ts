@@ -137,7 +137,7 @@ async function boot(): Promise<void> {
 
   let fixed: ActorPose | null = null;
   const fixedSource: ActorSource = { kind: 'fixed', update: (_dt, pose) => fixed && copyPose(fixed, pose) };
-  const deck = new ClipDeck(skel, `${import.meta.env.BASE_URL}clips/`, () => state.reactorJoints);
+  const deck = new ClipDeck(skel, `${import.meta.env.BASE_URL}clips/`, () => state.reactorJoints, () => physics.read().simTime);
   const source = (): ActorSource => (stage.renderer.xr.isPresenting ? xrSource : fixed ? fixedSource : deck.player ?? puppet);
   /** the puppet (mouse, keys, walkTo…) takes the actor back */
   const drive = () => {

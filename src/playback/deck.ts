@@ -31,6 +31,8 @@ export class ClipDeck {
     private readonly base: string,
     /** the reactor's joint positions now, where a clip is placed */
     private readonly reactorJoints: () => ArrayLike<number>,
+    /** the seconds clips play on: the physics' simulated time */
+    private readonly clock: () => number,
   ) {}
 
   loadIndex(): Promise<ClipEntry[]> {
@@ -62,7 +64,7 @@ export class ClipDeck {
   }
 
   private start(name: string, clip: ActorClip, loop: boolean): ClipInfo {
-    this.player = new ClipPlayer(clip, this.skel, this.reactorJoints(), loop);
+    this.player = new ClipPlayer(clip, this.skel, this.reactorJoints(), this.clock, loop);
     this.name = name;
     return this.info()!;
   }

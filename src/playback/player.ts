@@ -30,8 +30,12 @@ export class ClipPlayer implements ActorSource {
   private readonly quats: THREE.Quaternion[][];
   private readonly qa = new THREE.Quaternion();
 
-  /** reactor: the page reactor's joint positions now (nJoints × 3), where the clip is placed. */
-  constructor(readonly clip: ActorClip, skel: Skeleton, reactor: ArrayLike<number>, readonly loop = false, distance = 1.0) {
+  /**
+   * reactor: the page reactor's joint positions now (nJoints × 3), where the clip is placed; clock: the
+   * seconds the clip plays on (the page gives the physics' simulated time).
+   */
+  constructor(readonly clip: ActorClip, skel: Skeleton, reactor: ArrayLike<number>, private readonly clock: () => number,
+    readonly loop = false, distance = 1.0) {
     const J = skel.nJoints, n = clip.frames;
     const now = groundFrame(skel, reactor, 0);
     let from: { x: number; z: number; yaw: number }, to: { x: number; z: number; yaw: number };
@@ -74,12 +78,13 @@ export class ClipPlayer implements ActorSource {
   }
 
   /**
-   * Advances by wall time, not by `dt`: the page caps dt for the puppet's gait,
-   * which on a slow frame rate would play the clip slower than the physics runs.
+   * Advances by the clock, not by `dt`: the page caps dt for the puppet's gait, which on a slow
+   * frame rate would play the clip slower than the physics runs; and the wall clock (used before)
+   * played it 4× too fast for the reactor in a page slowed to 0.25× (?timescale).
    */
   update(_dt: number, pose: ActorPose): void {
-    const now = performance.now();
-    this.time += this.last === null ? 0 : (now - this.last) / 1000;
+    const now = this.clock();
+    this.time += this.last === null ? 0 : Math.max(0, now - this.last);
     this.last = now;
     if (this.loop) this.time %= this.duration;
     const u = Math.min(this.time, this.duration) * this.clip.fps;
