@@ -143,6 +143,8 @@ export class PlannerClient {
   /** the failure shown to the user, null while healthy */
   message: string | null = null;
   plan: Plan | null = null;
+  /** the plan followed before `plan`: the history's cross-fade comes from it */
+  private previous: Plan | null = null;
   /** recent plans: wall ms and age at use (s), for the HUD and the benchmark */
   readonly planMs: number[] = [];
   readonly ageAtUse: number[] = [];
@@ -196,7 +198,7 @@ export class PlannerClient {
       // after a reset the body jumped: a history spanning the jump would be a teleport
       this.lastReset = s.resetCount;
       this.filled = 0;
-      this.plan = null;
+      this.plan = this.previous = null;
     }
     if (s.controlStep !== this.lastStep) {
       const n = this.filled === 0 ? this.opts.sidecar.history : Math.min(this.opts.sidecar.history, Math.max(1, s.controlStep - this.lastStep));
@@ -238,7 +240,7 @@ export class PlannerClient {
       this.stride = s.stride;
     }
     if (s.enabled === false) {
-      this.plan = null;
+      this.plan = this.previous = null;
       this.opts.physics.clearReference();
     }
   }
@@ -298,10 +300,30 @@ export class PlannerClient {
     this.filled = Math.min(H, this.filled + n);
   }
 
-  /** The followed plan's reactor joints (J × 3) at sim time t, or null outside it. */
+  /**
+   * The reactor joints (J × 3) the physics was told to follow at sim time t, or null outside the plan:
+   * the followed plan's, cross-faded from the previous plan's over the first `fade` frames as blendPlans
+   * cross-fades the reference. Without the fade the history jumps from one plan to the next where the
+   * new plan took over; when plans come as slowly as the stride, that jump is the history's last frame,
+   * the planner reads it as a velocity and the reactor walks off (offline, the page's loop with plans
+   * arriving a frame before the next request: a still reactor drifted 0.70 m in 10 s, median of 20
+   * seeds, against 0.05 m with the fade).
+   */
   private plannedReactor(t: number): Float64Array | null {
-    const p = this.plan, sc = this.sidecar;
-    if (!p) return null;
+    const p = this.plan, fps = this.sidecar.fps, fade = this.settings.fade;
+    const now = p && this.planFrame(p, t);
+    if (!now) return null;
+    const k = Math.round((t - p.reference.t0) * fps);
+    const before = k >= 0 && k < fade && this.previous ? this.planFrame(this.previous, t) : null;
+    if (!before) return now;
+    const w = (k + 1) / (fade + 1), out = new Float64Array(now.length);
+    for (let i = 0; i < out.length; i++) out[i] = (1 - w) * before[i] + w * now[i];
+    return out;
+  }
+
+  /** A plan's reactor joints (J × 3) at sim time t, or null outside it. */
+  private planFrame(p: Plan, t: number): Float64Array | null {
+    const sc = this.sidecar;
     const i = Math.round((t - p.histEnd) * sc.fps) - 1, J3 = this.opts.skeleton.nJoints * 3, P = Object.keys(sc.people).length;
     if (i < 0 || i >= sc.future) return null;
     const at = (i * P + sc.people.reactor) * J3;
@@ -402,6 +424,7 @@ export class PlannerClient {
       id: m.id, histEnd: req.histEnd, future: m.future, reference, steps: m.steps, ms: { ...m.ms, wall },
       ageAtUse: now - req.histEnd, prompted: req.prompted,
     };
+    this.previous = this.plan;
     this.plan = plan;
     this.plansMade++;
     this.failStreak = 0;
@@ -438,7 +461,7 @@ export class PlannerClient {
     this.worker?.terminate();
     this.worker = null;
     this.inFlight = null;
-    this.plan = null;
+    this.plan = this.previous = null;
     this.mode = 'fallback';
     this.opts.physics.clearReference();
     this.failStreak++;

@@ -138,6 +138,25 @@ export class Representation {
     return out;
   }
 
+  /**
+   * Moves the reactor's planned frames (frames × 2 × J × 3, in place) over the floor so that the first
+   * continues the history (frames × 2 × J × 3): at the last history frame plus that frame's step. The
+   * denoiser puts a plan's first root a centimetre or two off, more often towards the actor than away;
+   * re-planned every S frames those offsets add up to a walk (in the page a still reactor crept towards
+   * a still actor by 1.1 cm per plan). The plan's own motion from its first frame on is kept.
+   * representation.py's anchor_reactor is the same rule.
+   */
+  anchorReactor(future: Float64Array, history: ArrayLike<number>, historyFrames: number): void {
+    const f = this.frameSize, r = this.reactor * this.nJoints * 3;
+    const last = (historyFrames - 1) * f + r, prev = last - f;
+    const dx = 2 * history[last] - history[prev] - future[r], dz = 2 * history[last + 2] - history[prev + 2] - future[r + 2];
+    for (let o = r; o < future.length; o += f)
+      for (let j = 0; j < 3 * this.nJoints; j += 3) {
+        future[o + j] += dx;
+        future[o + j + 2] += dz;
+      }
+  }
+
   /** Features (frames × D), unnormalised → world poses (frames × 2 × J × 3), from root + local alone. */
   recover(feats: ArrayLike<number>, frames: number, tf: CanonicalTransform, out = new Float64Array(frames * this.frameSize)): Float64Array {
     const J = this.nJoints, D = this.dim;

@@ -1,5 +1,11 @@
+import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
+import { createState, layoutForSkeleton } from '../../src/core/protocol';
+import { parseSkeletonText } from '../../src/core/skeleton';
+import { PlannerClient, type WorkerLike } from '../../src/planner/client';
 import { trustPlan } from '../../src/planner/history';
+import type { FromPlanner, ToPlanner } from '../../src/planner/protocol';
+import { parseSidecarText } from '../../src/planner/sidecar';
 
 // three joints, pelvis first (Y-up)
 const plan = [0, 1, 0, 0.1, 1.5, 0, -0.2, 0.5, 0.3];
@@ -32,5 +38,62 @@ describe('trustPlan: the planner sees its own plan, moved to where the body is',
     const sim = body(0.01, 0.02, 0.1, 0.2), want = [...sim];
     expect(trustPlan(sim, plan, 0)).toBe(1);
     expect([...sim]).toEqual(want);
+  });
+});
+
+// The history across a plan switch, on PlannerClient with a scripted worker whose every plan holds the
+// reactor still at its own place (plan n at x = 0.02·n, all within the deadband): plans answer `LATE`
+// control steps after they are asked for, one step before the next request is due.
+describe('the history across plan switches: cross-faded as the physics reference is', () => {
+  const read = (p: string) => readFileSync(new URL(p, import.meta.url), 'utf8');
+  const skel = parseSkeletonText(read('../../public/models/skeleton.json'), 'skeleton.json');
+  const sc = parseSidecarText(read('../../public/models/planner.json'), 'planner.json');
+  const J3 = skel.nJoints * 3, P = Object.keys(sc.people).length, STEP = 0.02;
+
+  it('no frame-to-frame jump as large as the plans\' offset, also in the last history frame', async () => {
+    const LATE = sc.strideDefault - 1;
+    let listener: ((ev: { data: FromPlanner }) => void) | null = null;
+    const deliver = (m: FromPlanner) => listener?.({ data: m });
+    const asked: { id: number; at: number; history: Float32Array }[] = [];
+    const worker: WorkerLike = {
+      addEventListener: (type, fn) => void (type === 'message' && (listener = fn)),
+      terminate: () => void (listener = null),
+      postMessage: (m: unknown) => {
+        const msg = m as ToPlanner;
+        if (msg.type === 'init') queueMicrotask(() => deliver({ type: 'ready', backend: 'wasm', threads: 1, callMs: 1 }));
+        if (msg.type === 'plan') asked.push({ id: msg.id, at: state.controlStep, history: msg.history });
+      },
+    };
+    const state = createState(layoutForSkeleton(skel));
+    state.seq = 1;
+    state.reactorJoints.fill(0);
+    const physics = { pushReference: () => {}, clearReference: () => {}, read: () => state };
+    const c = new PlannerClient({
+      model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel, physics,
+      createWorker: () => worker, standby: false,
+    });
+    const answered = new Set<number>();
+    while (asked.length < 6) {
+      state.controlStep += 1;
+      state.simTime += 1 / sc.fps;
+      c.update(state);
+      await new Promise((r) => setTimeout(r, 0));
+      for (const q of asked)
+        if (!answered.has(q.id) && state.controlStep - q.at >= LATE) {
+          answered.add(q.id);
+          const future = new Float64Array(sc.future * P * J3);
+          for (let f = 0; f < sc.future; f++)
+            for (let j = 0; j < skel.nJoints; j++) future[((f * P + sc.people.reactor) * J3) + 3 * j] = STEP * q.id;
+          deliver({ type: 'plan', id: q.id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 }, future, reference: new Float64Array(sc.future * (7 + skel.nHinges)) });
+        }
+    }
+    const f = 2 * J3, at = sc.people.reactor * J3;
+    for (const q of asked.slice(3)) {
+      const x = Array.from({ length: sc.history }, (_, i) => q.history[i * f + at]);
+      const jumps = x.slice(1).map((v, i) => Math.abs(v - x[i]));
+      expect(x.at(-1)).toBeGreaterThan(x[0]); // the switch is in the history
+      expect(Math.max(...jumps)).toBeLessThan(0.5 * STEP);
+    }
+    c.dispose();
   });
 });

@@ -79,6 +79,32 @@ describe('planner representation (twin of representation.py)', () => {
   });
 });
 
+describe('anchorReactor: a plan starts where the history leaves off', () => {
+  test('the reactor moved rigidly over the floor to the history\'s last frame plus its step; its motion, heights and the actor kept', () => {
+    const H = fx.H, F = fx.F, f = rep.frameSize, J3 = skel.nJoints * 3, r = sc.people.reactor * J3, a = sc.people.actor * J3;
+    const world = f32(fx.arrays.world);
+    const history = world.slice(0, H * f);
+    // a plan whose first frame sits 3 cm / −2 cm off where the history's reactor is heading
+    const future = Float64Array.from(world.subarray(H * f, (H + F) * f));
+    for (let o = r; o < future.length; o += f) for (let j = 0; j < J3; j += 3) (future[o + j] += 0.03), (future[o + j + 2] -= 0.02);
+    const before = future.slice();
+    rep.anchorReactor(future, history, H);
+    const last = (H - 1) * f + r;
+    expect(future[r]).toBeCloseTo(2 * history[last] - history[last - f], 6);
+    expect(future[r + 2]).toBeCloseTo(2 * history[last + 2] - history[last + 2 - f], 6);
+    const dx = future[r] - before[r], dz = future[r + 2] - before[r + 2];
+    expect(Math.hypot(dx, dz)).toBeGreaterThan(0.02);
+    for (let t = 0; t < F; t++)
+      for (let j = 0; j < J3; j += 3) {
+        const o = t * f + r + j;
+        expect(future[o] - before[o]).toBeCloseTo(dx, 9);
+        expect(future[o + 1]).toBe(before[o + 1]);
+        expect(future[o + 2] - before[o + 2]).toBeCloseTo(dz, 9);
+        expect(future[t * f + a + j]).toBe(before[t * f + a + j]);
+      }
+  });
+});
+
 describe('planner.json', () => {
   test('DDIM timesteps match the exported ones', () => {
     const diff = sc.raw.diffusion as { timesteps: number[]; steps: number; T: number };

@@ -65,6 +65,18 @@ def test_representation_round_trip(clips, dtype, tol):
     assert R.heading(R.canonical_positions(feats)[:, 19, REACTOR]).abs().max() < 1e-4
 
 
+def test_anchor_reactor_moves_the_plan_to_continue_the_history(clips):
+    w = clips[0].positions
+    history, future = w[:20], w[20:60] + np.array([0.03, 0.0, -0.02], np.float32)
+    out = R.anchor_reactor(future, history)
+    np.testing.assert_allclose(out[0, REACTOR, 0, [0, 2]], (2 * history[-1, REACTOR, 0] - history[-2, REACTOR, 0])[[0, 2]], atol=1e-6)
+    shift = out[:, REACTOR] - future[:, REACTOR]
+    assert np.linalg.norm(shift[0, 0, [0, 2]]) > 0.02
+    np.testing.assert_allclose(shift, np.broadcast_to(shift[0, 0], shift.shape), atol=1e-6)  # rigid, over the floor
+    assert np.all(shift[..., 1] == 0)
+    np.testing.assert_array_equal(out[:, ACTOR], future[:, ACTOR])
+
+
 def test_heading_and_layout():
     for yaw in (-2.5, 0.0, 0.4, 3.0):
         assert float(R.heading(torch.from_numpy(rest_pose(yaw=yaw)))) == pytest.approx(yaw, abs=1e-9)

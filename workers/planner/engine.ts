@@ -153,6 +153,7 @@ export class PlannerEngine {
     const z = await ddimSample(sc, denoise, { history: hist, text: req.text, noise, steps: req.steps });
     const t2 = performance.now();
     const future = rep.recover(rep.denormalise(z), sc.future, tf);
+    rep.anchorReactor(future, req.history, sc.history);
     const reactor = sc.people.reactor * skeleton.nJoints * 3;
     // IK on every other frame (and the last); a frame between is the mean of its neighbours'
     // angles (30 fps motion hardly bends in 1/15 s, and the IK is half the plan) unless they

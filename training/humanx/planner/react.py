@@ -51,7 +51,7 @@ class Planner:
         mask = np.array([0.0 if text is None else 1.0], np.float32)
         x_T = self.rng.standard_normal((1, self.F, self.D)).astype(np.float32)
         z = ort_plan(self.sess, self.diffusion, h, emb, mask, x_T, self.steps, self.cfg_scale if text is not None else 1.0)
-        return R.recover(self.norm.inverse(torch.from_numpy(z)), tf)[0].numpy()
+        return R.anchor_reactor(R.recover(self.norm.inverse(torch.from_numpy(z)), tf)[0].numpy(), history)
 
 
 def standing_reactor(actor: np.ndarray, frames: int, distance: float = 1.0) -> np.ndarray:

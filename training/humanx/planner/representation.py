@@ -156,6 +156,20 @@ def recover(feats: torch.Tensor, tf: torch.Tensor) -> torch.Tensor:
     return to_world(canonical_positions(feats), tf)
 
 
+def anchor_reactor(future, history):
+    """The reactor's planned frames (F, 2, 22, 3) moved over the floor so that the first continues the
+    history (H, 2, 22, 3): at the last history frame plus that frame's step. The denoiser puts a plan's
+    first root a centimetre or two off, more often towards the actor than away; re-planned every S frames
+    those offsets add up to a walk (in the page a still reactor crept towards a still actor by 1.1 cm per
+    plan). The plan's own motion from its first frame on is kept. Same rule as the page's
+    Representation.anchorReactor. Arrays (numpy or torch); returns a new one."""
+    out = future.copy() if hasattr(future, "copy") else future.clone()
+    step = 2 * history[-1, REACTOR, 0] - history[-2, REACTOR, 0] - future[0, REACTOR, 0]
+    out[:, REACTOR, :, 0] += step[0]
+    out[:, REACTOR, :, 2] += step[2]
+    return out
+
+
 class Normalizer:
     """Per-feature mean/std over training windows; the binary field is left as is (mean 0, std 1)."""
 
