@@ -24,8 +24,10 @@ const VIEW = { width: 960, height: 540 };
 // frame at 960×540, and the person the planner sees (the actor clock runs on that thread) moved in jumps.
 const LOOP_VIEW = { width: 480, height: 270 };
 const J = { pelvis: 0, head: 15, left_wrist: 20, right_wrist: 21 };
-/** the emulated person walks 0.8 m up to the reactor; their pelvis (behind the eyes) must follow at least this far (m) */
-const WALKED_M = 0.6;
+/** the emulated person walks up to this distance from the reactor's pelvis (m, headset over the floor) */
+const SHAKE_GAP_M = 0.65;
+/** and their body must have followed the headset: pelvis to pelvis closer than this when the hand is held out (m) */
+const WALKED_UP_M = 0.9;
 const HAND_M = 0.25;
 const HAND_WITHIN_S = 3;
 const DRIFT_M = 0.3;
@@ -113,18 +115,32 @@ describe('closed loop: the planner drives the reactor', () => {
     await fresh(page, 'Shake my hand', 'home', TIME_SCALE);
     await page.evaluate(() => window.humanx.enterXR());
     await until(page, (s) => s.mode === 'emulated-xr' && s.actorSource === 'xr' && s.xrHead, null, { what: 'the XR session' });
-    const s0 = await state(page);
-    // the user starts as the actor, 1.5 m from the reactor, looking at it along local −Z: walk 0.8 m up in 1.6 s,
-    // to the distance people shake hands at (as in the procedural handshakes, pelvis to pelvis ≈ 0.6–0.7 m)
-    for (let i = 0; i <= 16; i++) {
-      await page.evaluate((z) => window.humanx.setHeadPose([0, 1.6, z]), -0.05 * i);
+    // the headset's space: it starts at the actor's place, looking at the reactor along −Z
+    await page.evaluate(() => window.humanx.setHeadPose([0, 1.6, 0]));
+    const s0 = await until(page, (s) => s.xrHead && Math.abs(s.xrHead.pos[1] - 1.6) < 0.01, null, { what: 'the headset at its start' });
+    const origin = [s0.xrHead.pos[0], 0, s0.xrHead.pos[2]];
+    // the person walks up to the reactor, wherever the prompt has taken it (it may come towards them too),
+    // 5 cm per 0.1 s, and stops at the distance people shake hands at (pelvis to pelvis ≈ 0.6–0.7 m in the
+    // procedural handshakes; the head is over the pelvis)
+    const head = [0, 1.6, 0];
+    let toward = [0, -1];
+    for (let i = 0; i < 40; i++) {
+      const r = (await state(page)).reactor.joints[J.pelvis];
+      const dx = r[0] - origin[0] - head[0], dz = r[2] - origin[2] - head[2], gap = Math.hypot(dx, dz);
+      toward = [dx / gap, dz / gap];
+      if (gap <= SHAKE_GAP_M) break;
+      const step = Math.min(0.05, gap - SHAKE_GAP_M);
+      head[0] += step * toward[0];
+      head[2] += step * toward[1];
+      await page.evaluate((p) => window.humanx.setHeadPose(p), head);
       await sleep(100 / TIME_SCALE);
     }
-    // and hold the right controller out at handshake height, 0.35 m in front of the head
-    const t0 = await page.evaluate(() => {
-      window.humanx.setControllerPose('right', [0.05, 1.0, -1.15]);
+    // and hold the right controller out towards the reactor at handshake height, 0.35 m in front of the head
+    const hand = [head[0] + 0.35 * toward[0] - 0.05 * toward[1], 1.0, head[2] + 0.35 * toward[1] + 0.05 * toward[0]];
+    const t0 = await page.evaluate((hand) => {
+      window.humanx.setControllerPose('right', hand);
       return window.humanx.state().simTime;
-    });
+    }, hand);
     const tr = await trace(page, { seconds: HAND_WITHIN_S + 0.5 });
     await page.evaluate(() => window.humanx.exitXR());
     const offered = tr.filter((f) => f.t >= t0 && f.t <= t0 + HAND_WITHIN_S);
@@ -140,7 +156,7 @@ describe('closed loop: the planner drives the reactor', () => {
     console.log(`handshake: actor pelvis ${s0.actor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.a[J.pelvis].map((v) => v.toFixed(2))}, reactor pelvis ${s0.reactor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.r[J.pelvis].map((v) => v.toFixed(2))}`);
     console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
     await page.screenshot({ path: join(ARTIFACTS, 'closed-loop-handshake.png') });
-    assert.ok(flat(last.a[J.pelvis], s0.actor.joints[J.pelvis]) > WALKED_M, 'the emulated person walked up');
+    assert.ok(flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]) < WALKED_UP_M, `the emulated person's body did not walk up with the headset (pelvis to pelvis ${flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]).toFixed(2)} m)`);
     assert.ok(last.a[J.right_wrist][1] > last.a[J.pelvis][1], 'the offered hand is held out above the pelvis');
     assert.equal(tr.at(-1).resets, s0.resetCount, 'the reactor fell or was reset');
     assert.ok(minHead > 0.8 * s0.reactor.joints[J.head][1], `the reactor did not stay standing (head down to ${minHead.toFixed(2)} m)`);

@@ -82,14 +82,13 @@ def test_generate_train_export_react(tmp_path, data, capsys):
     assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz"),
                  "--start", "standing"]) == 0
     assert "starting from a standing pose" in capsys.readouterr().out
-    from humanx.planner.react import standing_scene
+    from humanx.planner.react import Planner, react
 
     clip = load_clips(data / "train.npz")[0]
-    scene = standing_scene(clip)
-    still = scene.positions[:, 1]
-    assert np.array_equal(scene.positions[:, 0], clip.positions[:, 0]) and np.ptp(still, axis=0).max() == 0
-    gap = lambda p: np.linalg.norm(p[0, 0, 0, [0, 2]] - p[0, 1, 0, [0, 2]])  # noqa: E731
-    assert abs(gap(scene.positions) - gap(clip.positions)) < 1e-4
+    x = react(Planner(models / "planner.onnx"), clip, start="standing")
+    assert np.ptp(x[:20], axis=0).max() == 0  # standing still for the history
+    gap = lambda a, b: np.linalg.norm(a[0, 0, [0, 2]] - b[0, 0, [0, 2]])  # noqa: E731
+    assert abs(gap(clip.positions[:, 0], x) - gap(clip.positions[:, 0], clip.positions[:, 1])) < 1e-4
     (models / "prompts.json").write_text(json.dumps(presets[:1]))
     assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz")]) == 2
     assert "no handshake preset" in capsys.readouterr().err

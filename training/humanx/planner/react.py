@@ -2,7 +2,8 @@
 
 Every S frames: take the last H frames of both people (the reactor's own
 planned frames, the actor's REAL motion), canonicalise at the reactor, plan F
-frames with the ONNX denoiser and the sidecar's DDIM loop, keep the reactor's
+frames with the ONNX denoiser and the sidecar's DDIM loop, move the reactor's
+plan to continue its history (representation.anchor_reactor), keep the reactor's
 first S planned frames. The reactor's start (first H frames) is the clip's
 person 1 when the clip has one, otherwise a standing body facing the actor.
 """
@@ -87,7 +88,9 @@ def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int |
     if start == "clip":
         reactor = clip.positions[:H, REACTOR].copy()
     else:
-        reactor = standing_reactor(actor, H)
+        # as far from the actor as the clip's reactor starts: the page's idle reactor when a clip is played to it
+        gap = 1.0 if clip.meta.get("actor_only") else float(np.linalg.norm(clip.positions[0, ACTOR, 0, [0, 2]] - clip.positions[0, REACTOR, 0, [0, 2]]))
+        reactor = standing_reactor(actor, H, gap)
     text = embedding
     if prompt and text is None:
         from .text import embed
@@ -129,14 +132,6 @@ def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int |
     return {"drift_m": np.array(drift), "wrist_m": np.array(wrist), "pelvis_m": np.array(pelvis)}
 
 
-def standing_scene(clip: Clip) -> Clip:
-    """The clip's actor with, as person 1, a reactor standing still in the default pose as far from the actor
-    as the clip's reactor starts, facing it: the page's idle reactor when a clip is played to it."""
-    gap = float(np.linalg.norm(clip.positions[0, ACTOR, 0, [0, 2]] - clip.positions[0, REACTOR, 0, [0, 2]]))
-    still = standing_reactor(clip.positions[:, ACTOR], len(clip.positions), gap)
-    return Clip(np.stack([clip.positions[:, ACTOR], still], 1), clip.texts, clip.kind)
-
-
 def answers(planner: Planner, clips: list[Clip], presets: list[dict], start: str = "clip") -> dict[str, np.ndarray]:
     """The page's two prompted quality tests offline: every clip of kind "wave" played as the actor with the
     wave preset, every "handshake" clip with the handshake preset (embeddings from prompts.json), the reactor
@@ -153,7 +148,7 @@ def answers(planner: Planner, clips: list[Clip], presets: list[dict], start: str
         text = np.asarray(preset["embedding"], np.float32)
         values = []
         for clip in (c for c in clips if c.kind == kind):
-            x = react(planner, standing_scene(clip) if start == "standing" else clip, embedding=text)
+            x = react(planner, clip, embedding=text, start=start)
             if kind == "wave":
                 values.append((x[:, [j["left_wrist"], j["right_wrist"]], 1].max(1) - x[:, j["head"], 1]).max())
             else:
