@@ -10,9 +10,10 @@
 //  - wave back: the highest reactor wrist above the reactor's head while and after the actor waves;
 //  - calm: the largest horizontal pelvis drift in 10 s with no prompt and a still actor.
 //
-// Calm runs in CI. Handshake and wave back are a gate the shipped planner does not pass
-// reliably yet (see the README), so `npm test` (CI) skips them and `npm run test:quality` runs
-// them; the thresholds are the issue's and are not to be loosened to let a weak model through.
+// Calm and wave back run in CI. The handshake is a gate the page does not pass reliably yet (the
+// plans stand, the PD + assist body sinks under them while it walks up and reaches; see the README),
+// so `npm test` (CI) skips it and `npm run test:quality` runs it; the thresholds are the issue's and
+// are not to be loosened to let a weak model through.
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
@@ -55,7 +56,9 @@ function trace(page, { seconds = Infinity, clipTail = null } = {}) {
       // the followed plan's highest reactor wrist above its head: tells a plan that did not ask from a body that did not follow
       const plan = h.plan();
       const planAbove = plan ? Math.max(...plan.reactor.map((f) => Math.max(f[J.left_wrist][1], f[J.right_wrist][1]) - f[J.head][1])) : null;
-      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove });
+      // and its lowest head: tells a plan that crouched from a body that sank under a standing plan
+      const planHead = plan ? Math.min(...plan.reactor.map((f) => f[J.head][1])) : null;
+      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, assist: s.tracker.assistForce });
       if (clipTail !== null && clipEnd === null && (!s.clip || s.clip.done)) clipEnd = s.simTime;
       if (s.simTime - t0 >= seconds || (clipEnd !== null && s.simTime - clipEnd >= clipTail)) return out;
     }
@@ -153,8 +156,10 @@ describe('closed loop: the planner drives the reactor', () => {
     const last = offered.at(-1);
     const start = Math.min(dist(offered[0].r[J.left_wrist], offered[0].a[J.right_wrist]), dist(offered[0].r[J.right_wrist], offered[0].a[J.right_wrist]));
     const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
+    const planHead = Math.min(...tr.map((f) => f.planHead ?? Infinity));
+    if (process.env.HUMANX_DEBUG) console.log(tr.filter((_, i) => i % 3 === 0).map((f) => `${(f.t - t0).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.assist.toFixed(0)}`).join(' '));
     console.log(`handshake: actor pelvis ${s0.actor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.a[J.pelvis].map((v) => v.toFixed(2))}, reactor pelvis ${s0.reactor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.r[J.pelvis].map((v) => v.toFixed(2))}`);
-    console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
+    console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
     await page.screenshot({ path: join(ARTIFACTS, 'closed-loop-handshake.png') });
     assert.ok(flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]) < WALKED_UP_M, `the emulated person's body did not walk up with the headset (pelvis to pelvis ${flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]).toFixed(2)} m)`);
     assert.ok(last.a[J.right_wrist][1] > last.a[J.pelvis][1], 'the offered hand is held out above the pelvis');
@@ -163,7 +168,7 @@ describe('closed loop: the planner drives the reactor', () => {
     assert.ok(best < HAND_M, `closest hands ${best.toFixed(3)} m, want < ${HAND_M} m within ${HAND_WITHIN_S} s`);
   });
 
-  test('"wave back": while the actor waves, the reactor\'s wrist rises above its head', QUALITY, async () => {
+  test('"wave back": while the actor waves, the reactor\'s wrist rises above its head', async () => {
     await fresh(page, 'Wave back', 'here', TIME_SCALE);
     const s0 = await state(page);
     await click(page, 'clips', 'wave');
