@@ -14,10 +14,10 @@ const read = (p: string) => readFileSync(new URL(p, import.meta.url), 'utf8');
 const skel = parseSkeletonText(read('../../public/models/skeleton.json'), 'skeleton.json');
 const sc = parseSidecarText(read('../../public/models/planner.json'), 'planner.json');
 
-/** A worker that answers every plan at once; `onPlan` moves the physics clock meanwhile. */
-function scriptedWorker(onPlan: () => void): WorkerLike {
+/** A worker that answers every plan at once (or after `wallMs` of wall time); `onPlan` moves the physics clock meanwhile. */
+function scriptedWorker(onPlan: () => void, wallMs = 0): WorkerLike {
   let listener: ((ev: { data: FromPlanner }) => void) | null = null;
-  const reply = (m: FromPlanner) => queueMicrotask(() => listener?.({ data: m }));
+  const reply = (m: FromPlanner) => (wallMs > 0 && m.type === 'plan' ? setTimeout(() => listener?.({ data: m }), wallMs) : queueMicrotask(() => listener?.({ data: m })));
   return {
     addEventListener: (type, fn) => void (type === 'message' && (listener = fn)),
     terminate: () => void (listener = null),
@@ -83,10 +83,31 @@ test('slow plans (in sim time) lengthen the stride, then cut steps; fast plans r
   slow.c.dispose();
 });
 
-test('the same plans on a page at a tenth of real time keep full quality', async () => {
-  // a plan that takes 0.9 of the period in wall time at timeScale 1 takes a tenth of that in sim time at 0.1
-  const r = await run((0.9 * sc.strideDefault) / sc.fps / 10, 10);
-  expect(r.seen.every((s) => s.steps === sc.steps && s.stride === sc.strideDefault)).toBe(true);
-  expect(r.c.mode).toBe('full');
-  r.c.dispose();
-});
+test('on a page at a quarter of real time, plans taking 0.9 of the stride\'s period in wall time keep full quality', async () => {
+  // the page's clock: sim time runs at SCALE × the wall clock; a plan takes WALL_MS of wall time, a quarter
+  // of that in sim time (a wall-clock rule would see 0.9 of the period and degrade)
+  const SCALE = 0.25, WALL_MS = (900 * sc.strideDefault) / sc.fps;
+  const state = createState(layoutForSkeleton(skel));
+  state.seq = 1;
+  state.reactorJoints.fill(1);
+  const c = new PlannerClient({
+    model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel, standby: false,
+    physics: { pushReference: () => {}, clearReference: () => {}, read: () => state },
+    createWorker: () => scriptedWorker(() => {}, WALL_MS),
+  });
+  const t0 = performance.now(), seen: { steps: number; stride: number }[] = [];
+  for (let made = 0; seen.length < 3; ) {
+    state.simTime = (SCALE * (performance.now() - t0)) / 1000;
+    state.controlStep = Math.floor(state.simTime * sc.fps);
+    c.update(state);
+    await new Promise((r) => setTimeout(r, 5));
+    if (c.plansMade > made) {
+      made = c.plansMade;
+      seen.push({ steps: c.steps, stride: c.stride });
+    }
+  }
+  expect(c.planMs.every((ms) => ms >= 0.8 * WALL_MS)).toBe(true); // the plans did take that wall time
+  expect(seen.every((s) => s.steps === sc.steps && s.stride === sc.strideDefault)).toBe(true);
+  expect(c.mode).toBe('full');
+  c.dispose();
+}, 30_000);

@@ -52,7 +52,7 @@ class Planner:
         mask = np.array([0.0 if text is None else 1.0], np.float32)
         x_T = self.rng.standard_normal((1, self.F, self.D)).astype(np.float32)
         z = ort_plan(self.sess, self.diffusion, h, emb, mask, x_T, self.steps, self.cfg_scale if text is not None else 1.0)
-        return R.anchor_reactor(R.recover(self.norm.inverse(torch.from_numpy(z)), tf)[0].numpy(), history)
+        return R.recover(self.norm.inverse(torch.from_numpy(z)), tf)[0].numpy()
 
 
 def standing_reactor(actor: np.ndarray, frames: int, distance: float = 1.0) -> np.ndarray:
@@ -100,7 +100,7 @@ def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int |
     t = H
     while t < T:
         hist = np.stack([actor[t - H : t], np.stack(out[t - H : t])], 1)
-        future = planner.plan(hist, text)
+        future = R.anchor_reactor(planner.plan(hist, text), hist)
         out.extend(future[: min(stride, T - t), REACTOR])
         t = len(out)
     return np.stack(out).astype(np.float32)
