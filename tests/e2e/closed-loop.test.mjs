@@ -58,7 +58,7 @@ function trace(page, { seconds = Infinity, clipTail = null } = {}) {
       const planAbove = plan ? Math.max(...plan.reactor.map((f) => Math.max(f[J.left_wrist][1], f[J.right_wrist][1]) - f[J.head][1])) : null;
       // and its lowest head: tells a plan that crouched from a body that sank under a standing plan
       const planHead = plan ? Math.min(...plan.reactor.map((f) => f[J.head][1])) : null;
-      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, assist: s.tracker.assistForce });
+      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, assist: s.tracker.assistForce, touch: s.contacts.reactorActor });
       if (clipTail !== null && clipEnd === null && (!s.clip || s.clip.done)) clipEnd = s.simTime;
       if (s.simTime - t0 >= seconds || (clipEnd !== null && s.simTime - clipEnd >= clipTail)) return out;
     }
@@ -157,7 +157,7 @@ describe('closed loop: the planner drives the reactor', () => {
     const start = Math.min(dist(offered[0].r[J.left_wrist], offered[0].a[J.right_wrist]), dist(offered[0].r[J.right_wrist], offered[0].a[J.right_wrist]));
     const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
     const planHead = Math.min(...tr.map((f) => f.planHead ?? Infinity));
-    if (process.env.HUMANX_DEBUG) console.log(tr.filter((_, i) => i % 3 === 0).map((f) => `${(f.t - t0).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.assist.toFixed(0)}`).join(' '));
+    if (process.env.HUMANX_DEBUG) console.log(tr.map((f) => `${(f.t - t0).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.r[J.pelvis][1].toFixed(2)}/${f.assist.toFixed(0)}/${f.touch}`).join(' '));
     console.log(`handshake: actor pelvis ${s0.actor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.a[J.pelvis].map((v) => v.toFixed(2))}, reactor pelvis ${s0.reactor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.r[J.pelvis].map((v) => v.toFixed(2))}`);
     console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
     await page.screenshot({ path: join(ARTIFACTS, 'closed-loop-handshake.png') });
