@@ -66,6 +66,10 @@ describe('PlannerEngine.plan on a real history', () => {
     const r = sidecar.people.reactor * skel.nJoints * 3;
     const last = history.subarray((H - 1) * frame + r, (H - 1) * frame + r + 3);
     expect(Math.hypot(res.future[r] - last[0], res.future[r + 2] - last[2])).toBeLessThan(0.5);
+    // anchored (Representation.anchorReactor): over the floor, exactly the last frame plus its step
+    const prev = history.subarray((H - 2) * frame + r, (H - 2) * frame + r + 3);
+    expect(res.future[r]).toBeCloseTo(2 * last[0] - prev[0], 5);
+    expect(res.future[r + 2]).toBeCloseTo(2 * last[2] - prev[2], 5);
     // the reference reproduces the planned reactor (FK of every frame; odd frames are interpolated, not solved,
     // and must be as good). The fixture's body is not skeleton.json's, so bone lengths alone leave centimetres.
     const size = 7 + skel.nHinges, fk = new Float64Array(3 * skel.nJoints), err = [0, 0];

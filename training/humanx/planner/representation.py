@@ -162,8 +162,8 @@ def anchor_reactor(future, history):
     first root a centimetre or two off, more often towards the actor than away; re-planned every S frames
     those offsets add up to a walk (in the page a still reactor crept towards a still actor by 1.1 cm per
     plan). The plan's own motion from its first frame on is kept. Same rule as the page's
-    Representation.anchorReactor. Arrays (numpy or torch); returns a new one."""
-    out = future.copy() if hasattr(future, "copy") else future.clone()
+    Representation.anchorReactor. numpy arrays; returns a new one."""
+    out = future.copy()
     step = 2 * history[-1, REACTOR, 0] - history[-2, REACTOR, 0] - future[0, REACTOR, 0]
     out[:, REACTOR, :, 0] += step[0]
     out[:, REACTOR, :, 2] += step[2]
