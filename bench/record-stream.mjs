@@ -1,16 +1,19 @@
 // Records what the page's physics worker is told to track: every `reference` and `actor-plan`
 // message the main thread posts (plans after IK and blending), with a trace of the simulated
-// reactor, while a calm reactor (no prompt, still actor) is driven by the chosen tracker.
+// reactor, while the reactor (a still actor, no prompt or --prompt's) is driven by the chosen tracker.
 // The JSON replays offline: `python scripts/replay-stream.py FILE` runs a policy or the balance
 // teacher on it in Python MuJoCo, so a page failure can be reproduced without a browser.
 //
-//   node bench/record-stream.mjs [--tracker policy|pd] [--seconds 6] [--out stream.json]
+//   node bench/record-stream.mjs [--tracker policy|pd] [--seconds 6] [--prompt TEXT] [--timescale 1] [--out stream.json]
 import { writeFileSync } from 'node:fs';
 import { parseArgs } from 'node:util';
 import { launch, open, serve, until } from '../tests/e2e/harness.mjs';
 
 const { values: arg } = parseArgs({
-  options: { tracker: { type: 'string', default: 'policy' }, seconds: { type: 'string', default: '6' }, out: { type: 'string', default: 'stream.json' } },
+  options: {
+    tracker: { type: 'string', default: 'policy' }, seconds: { type: 'string', default: '6' }, out: { type: 'string', default: 'stream.json' },
+    prompt: { type: 'string', default: '' }, timescale: { type: 'string', default: '1' },
+  },
 });
 const server = await serve();
 const browser = await launch();
@@ -18,7 +21,8 @@ try {
   const { page, readyError } = await open(browser, `${server.url}?devui=0&tracker=${arg.tracker}`, { width: 480, height: 270 });
   if (readyError) throw new Error(`page not ready: ${readyError}`);
   await until(page, (s) => s.planner.plansMade > 0, null, { timeout: 90_000, what: 'the first plan' });
-  await page.fill('.prompt-panel input', '');
+  await page.evaluate((timeScale) => window.humanx.setSettings({ timeScale }), Number(arg.timescale));
+  await page.fill('.prompt-panel input', arg.prompt);
   await page.press('.prompt-panel input', 'Enter');
   // Wrap Worker.postMessage from here on (frames are copied: the posted buffers are transferred).
   await page.evaluate(() => {
@@ -27,7 +31,8 @@ try {
     Worker.prototype.postMessage = function (msg, ...rest) {
       if (msg && (msg.type === 'reference' || msg.type === 'actor-plan')) {
         const data = msg.frames ?? msg.joints;
-        if (data.length) log.push({ type: msg.type, t0: msg.t0, replace: msg.replace, data: Array.from(data) });
+        // at: the physics' sim time the page had last seen when it posted (a replay posts it then)
+        if (data.length) log.push({ type: msg.type, t0: msg.t0, replace: msg.replace, at: window.humanx.state().simTime, data: Array.from(data) });
       }
       return post.call(this, msg, ...rest);
     };

@@ -127,8 +127,10 @@ describe('closed loop: the planner drives the reactor', () => {
     // procedural handshakes; the head is over the pelvis)
     const head = [0, 1.6, 0];
     let toward = [0, -1];
+    const walk = [];
     for (let i = 0; i < 40; i++) {
-      const r = (await state(page)).reactor.joints[J.pelvis];
+      const sw = await state(page), r = sw.reactor.joints[J.pelvis];
+      walk.push(`${(sw.simTime - s0.simTime).toFixed(2)}:${sw.reactor.joints[J.head][1].toFixed(2)}/${r[1].toFixed(2)}/${sw.tracker.assistForce.toFixed(0)}/${sw.contacts.reactorActor}`);
       const dx = r[0] - origin[0] - head[0], dz = r[2] - origin[2] - head[2], gap = Math.hypot(dx, dz);
       toward = [dx / gap, dz / gap];
       if (gap <= SHAKE_GAP_M) break;
@@ -157,6 +159,7 @@ describe('closed loop: the planner drives the reactor', () => {
     const start = Math.min(dist(offered[0].r[J.left_wrist], offered[0].a[J.right_wrist]), dist(offered[0].r[J.right_wrist], offered[0].a[J.right_wrist]));
     const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
     const planHead = Math.min(...tr.map((f) => f.planHead ?? Infinity));
+    if (process.env.HUMANX_DEBUG) console.log(`walk-up (s: head/pelvis/assist N/contacts): ${walk.join(' ')}`);
     if (process.env.HUMANX_DEBUG) console.log(tr.map((f) => `${(f.t - t0).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.r[J.pelvis][1].toFixed(2)}/${f.assist.toFixed(0)}/${f.touch}`).join(' '));
     console.log(`handshake: actor pelvis ${s0.actor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.a[J.pelvis].map((v) => v.toFixed(2))}, reactor pelvis ${s0.reactor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.r[J.pelvis].map((v) => v.toFixed(2))}`);
     console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);

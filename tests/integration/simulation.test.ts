@@ -1,7 +1,11 @@
 /** The physics core on the real MuJoCo WASM: standing, contact, reference tracking, faults. */
 import { describe, expect, test } from 'vitest';
+import { readFileSync } from 'node:fs';
 import { POSE, SCALAR, referenceFrameSize, stateLayout } from '../../src/core/protocol';
 import { ModelError, Simulation } from '../../workers/physics/simulation';
+import { toMujoco, quatToMujoco } from '../../src/core/axes';
+import { PoseIk } from '../../src/planner/ik';
+import { parseClipText } from '../../src/playback/clip';
 import { XML_FILE, mujoco, newSimulation, skeleton as s, xml } from './mujoco';
 
 const L = stateLayout(s.nBodies, s.nJoints, s.nHinges);
@@ -25,12 +29,16 @@ describe('Simulation (MuJoCo WASM)', () => {
 
   test('with root assist the reactor stands for 10 s on the idle reference; without, it falls', async () => {
     const sim = await newSimulation();
-    let minHead = Infinity, maxForce = 0;
+    let minHead = Infinity, maxForce = 0, maxTorque = 0;
     for (let i = 0; i < steps(10); i++) {
       expect(sim.step().reset).toBeUndefined();
       minHead = Math.min(minHead, sim.reactorBodyPosition(HEAD)[1]);
       maxForce = Math.max(maxForce, sim.assistForce);
+      if (i >= steps(1)) maxTorque = Math.max(maxTorque, sim.assistTorque);
     }
+    console.log(`standing: assist up to ${maxForce.toFixed(1)} N, ${maxTorque.toFixed(1)} N·m after the first second`);
+    // a body standing still needs little help: a damper on the light pelvis's own velocity chattered at the 250 N·m cap
+    expect(maxTorque).toBeLessThan(0.1 * sim.settings.assistMaxTorque);
     expect(minHead).toBeGreaterThan((1.3 / 1.7) * s.height);
     expect(sim.contactsReactorFloor).toBeGreaterThan(0);
     expect(sim.contactsReactorActor).toBe(0); // the actor starts 1.5 m away
@@ -76,16 +84,16 @@ describe('Simulation (MuJoCo WASM)', () => {
     sim.delete();
   });
 
-  test('tracks a queued reference (arm up, root forward), then returns to the idle reference', async () => {
+  test('tracks a queued reference (arm up), then returns to the idle reference', async () => {
     const sim = await newSimulation();
     for (let i = 0; i < steps(0.5); i++) sim.step();
     const size = referenceFrameSize(s.nHinges), n = steps(2);
     const frames = new Float64Array(n * size);
-    const p0 = sim.reactorBodyPosition(0), foot0 = sim.reactorBodyPosition(J('left_foot'));
+    const p0 = sim.reactorBodyPosition(0);
     const shoulder = 3 * (J('left_shoulder') - 1);
     for (let f = 0; f < n; f++) {
-      const o = f * size, u = Math.min(1, f / steps(1));
-      frames.set([p0[0], s.rest[1], p0[2] + 0.3 * u, 1, 0, 0, 0], o);
+      const o = f * size;
+      frames.set([p0[0], s.rest[1], p0[2], 1, 0, 0, 0], o);
       frames.set(s.defaultPose, o + 7);
       frames[o + 7 + shoulder + 2] = 0; // left arm straight out (T-pose) instead of down
     }
@@ -96,38 +104,62 @@ describe('Simulation (MuJoCo WASM)', () => {
     expect(sim.queuedFrames()).toBeLessThan(n);
     const wrist = sim.reactorBodyPosition(J('left_wrist')), sh = sim.reactorBodyPosition(J('left_shoulder'));
     expect(Math.abs(wrist[1] - sh[1])).toBeLessThan(0.15); // arm roughly horizontal
-    expect(sim.reactorBodyPosition(0)[2] - p0[2]).toBeGreaterThan(0.15); // root followed forward
     for (let i = 0; i < steps(1.5); i++) sim.step();
     expect(sim.queuedFrames()).toBe(0);
     const wrist2 = sim.reactorBodyPosition(J('left_wrist')), sh2 = sim.reactorBodyPosition(J('left_shoulder'));
     expect(sh2[1] - wrist2[1]).toBeGreaterThan(0.3); // back to arms down
     expect(sim.resetCount).toBe(0);
-    // reset where it is: it stays forward; reset home: back where it started, facing the same way
+    sim.delete();
+  });
+
+  test('PD + assist walks a stepping reference on its feet, without braking (the bundled handshake clip\'s reactor: 1.6 m through the page\'s IK); reset keeps or restores the place', async () => {
+    const file = 'public/clips/handshake.json';
+    const clip = parseClipText(readFileSync(file, 'utf8'), file, s);
+    const size = referenceFrameSize(s.nHinges), J3 = 3 * s.nJoints, ik = new PoseIk(s);
+    const frames = new Float64Array(clip.frames * size);
+    for (let t = 0; t < clip.frames; t++) ik.solve(clip.reactor!, t * J3, frames, t * size);
+    const sim = await newSimulation();
+    const p0 = sim.reactorBodyPosition(0), foot0 = sim.reactorBodyPosition(J('left_foot'));
+    // the actor out of the way; the reactor starting on the reference's first frame, at rest
+    const actor = snapshot(sim).slice(L.actorBodies, L.actorBodies + s.nBodies * POSE);
+    for (let b = 0; b < s.nBodies; b++) actor[POSE * b] += 20;
+    sim.setActor(actor);
+    const qpos = new Float64Array(7 + s.nHinges), hinge = sim.hingeQposAddresses();
+    toMujoco(frames, 0, qpos, 0);
+    quatToMujoco(frames, 3, qpos, 3);
+    for (let k = 0; k < s.nHinges; k++) qpos[hinge[k]] = frames[7 + k];
+    sim.loadMujocoState(qpos, new Float64Array(6 + s.nHinges));
+    sim.setReference(frames, sim.simTime, true);
+    const standHead = s.rest[3 * HEAD + 1];
+    let minHead = Infinity, lag = 0;
+    for (let t = 1; t < clip.frames; t++) {
+      expect(sim.step().reset).toBeUndefined();
+      minHead = Math.min(minHead, sim.reactorBodyPosition(HEAD)[1]);
+      // how far the pelvis trails the reference along its walking direction, while it walks
+      const p = sim.reactorBodyPosition(0), r = frames.subarray(t * size), r0 = frames.subarray((t - 1) * size);
+      const vx = r[0] - r0[0], vz = r[2] - r0[2], v = Math.hypot(vx, vz);
+      if (v * s.fps > 0.2) lag = Math.max(lag, ((r[0] - p[0]) * vx + (r[2] - p[2]) * vz) / v);
+    }
+    const end = frames.subarray((clip.frames - 1) * size), pelvis = sim.reactorBodyPosition(0);
+    const ankles = ['left_ankle', 'right_ankle'].map((n) => sim.reactorBodyPosition(J(n))[1]);
+    console.log(`walk: lowest head ${(minHead / standHead).toFixed(2)} × standing, pelvis at most ${lag.toFixed(3)} m behind; at the end ${Math.hypot(pelvis[0] - end[0], pelvis[2] - end[2]).toFixed(3)} m from the reference's, ankles ${ankles.map((a) => a.toFixed(3))} m high`);
+    expect(minHead).toBeGreaterThan(0.9 * standHead);
+    // the assist's damper pulls toward the reference's velocity: one toward rest braked the walk 0.27 m behind
+    expect(lag).toBeLessThan(0.1);
+    expect(Math.hypot(pelvis[0] - end[0], pelvis[2] - end[2])).toBeLessThan(0.15);
+    // both feet flat (they ended on their toes, ankles 0.2 m up, before the PD led a moving reference)
+    for (const a of ankles) expect(a).toBeLessThan(0.1);
+    expect(sim.resetCount).toBe(0);
+    // reset where it is: it stays where it walked; reset home: back where it started, facing the same way
     sim.reset();
-    expect(sim.reactorBodyPosition(0)[2] - p0[2]).toBeGreaterThan(0.15);
+    const here = sim.reactorBodyPosition(0);
+    expect(Math.hypot(here[0] - pelvis[0], here[2] - pelvis[2])).toBeLessThan(0.05);
     sim.reset('request', true);
     const home = sim.reactorBodyPosition(0), foot = sim.reactorBodyPosition(J('left_foot'));
     expect(Math.hypot(home[0] - p0[0], home[2] - p0[2])).toBeLessThan(0.05);
     // the same heading: the left foot sits where it sat relative to the pelvis
     expect(Math.hypot(foot[0] - home[0] - (foot0[0] - p0[0]), foot[2] - home[2] - (foot0[2] - p0[2]))).toBeLessThan(0.05);
     expect(sim.resetCount).toBe(2);
-    sim.delete();
-  });
-
-  test('the root assist follows a moving reference without braking against it (its damper tracks the reference velocity)', async () => {
-    const sim = await newSimulation();
-    for (let i = 0; i < steps(0.5); i++) sim.step();
-    const size = referenceFrameSize(s.nHinges), n = steps(3), speed = 0.3; // m/s, a slow walk's pace
-    const p0 = sim.reactorBodyPosition(0), frames = new Float64Array(n * size);
-    for (let f = 0; f < n; f++) {
-      frames.set([p0[0], s.rest[1], p0[2] + (speed * f) / s.fps, 1, 0, 0, 0], f * size);
-      frames.set(s.defaultPose, f * size + 7);
-    }
-    sim.setReference(frames, undefined, true);
-    for (let i = 0; i < steps(2); i++) sim.step();
-    const lag = p0[2] + speed * 2 - sim.reactorBodyPosition(0)[2];
-    console.log(`assist lag behind a ${speed} m/s reference after 2 s: ${lag.toFixed(3)} m`);
-    expect(lag).toBeLessThan(0.06); // a damper toward rest would hold it 2ζv/ω = 0.1 m behind
     sim.delete();
   });
 
@@ -200,7 +232,7 @@ describe('Simulation (MuJoCo WASM)', () => {
     sim.delete();
   });
 
-  test('resume restores state, time and counters exactly; stepping stays deterministic', async () => {
+  test('resume restores state, time and counters exactly; stepping goes on as before', async () => {
     const a = await newSimulation();
     for (let i = 0; i < steps(0.7); i++) a.step();
     a.reset();
@@ -217,7 +249,10 @@ describe('Simulation (MuJoCo WASM)', () => {
     }
     const sa = snapshot(a), sb = snapshot(b);
     const rs = (x: Float64Array) => Array.from(x.subarray(L.reactorState, L.length));
-    expect(rs(sb)).toEqual(rs(sa));
+    // Not bit-exact: the assist reads MuJoCo's whole-body velocities, which mj_step leaves one
+    // substep old and resume computes afresh (3e-7 apart after 10 steps; losing the velocities: ~1).
+    const ra = rs(sa), rb = rs(sb);
+    expect(Math.max(...ra.map((x, i) => Math.abs(x - rb[i])))).toBeLessThan(1e-5);
     a.delete();
     b.delete();
   });

@@ -29,6 +29,8 @@ export class ModelError extends Error {
 /** Explosion thresholds: far beyond anything a person does, well before MuJoCo's own 1e10 guard. */
 const MAX_QVEL = 200; // rad/s or m/s
 const MAX_QACC = 1e6; // rad/s² or m/s²
+/** rad: the most a PD target leads its reference (see finishStep), what a 5 rad/s swing asks */
+const MAX_PD_LEAD = 0.5;
 /** A reactor fallen (head below the policy's fall line) this long is stood up again, s. */
 const FALLEN_RESET_S = 1;
 /** m: the idle reference follows a reactor pushed further than this from it (see idleAnchor) */
@@ -77,6 +79,8 @@ export class Simulation {
   private readonly hingeQpos: Int32Array;
   private readonly hingeDof: Int32Array;
   private readonly hingeAct: Int32Array;
+  /** s: per hinge, how far its PD target leads the reference (kd / kp; see finishStep) */
+  private readonly pdLead: Float64Array;
   private readonly reactorBody: Int32Array;
   private readonly actorBody: Int32Array;
   private readonly actorMocap: Int32Array;
@@ -93,7 +97,8 @@ export class Simulation {
   private readonly kpPos: number;
   private readonly kdPos: number;
   private readonly kpRot: number;
-  private readonly kdRot: number;
+  /** 1/s: the rate at which the assist removes angular momentum (kd / I of the spring–damper) */
+  private readonly rotDampRate: number;
 
   /** queued reference frames (Y-up), frame i at time refT0 + i / fps */
   private ref = new Float64Array(0);
@@ -168,6 +173,8 @@ export class Simulation {
       this.hingeAct[k] = id(OBJ.mjOBJ_ACTUATOR.value, n, 'actuator');
     });
     if (m.nu !== this.nH) throw new ModelError(xmlFile, `${m.nu} actuators, ${s.file} has ${this.nH} hinges`);
+    // kd / kp of each hinge's PD, from the model's joint damping and position-actuator gain
+    this.pdLead = Float64Array.from(this.hingeAct, (a, k) => m.dof_damping[this.hingeDof[k]] / (m.actuator_gainprm[10 * a] || Infinity));
     this.actHinge = new Int32Array(m.nu);
     this.hingeAct.forEach((a, k) => (this.actHinge[a] = k));
     this.reactorBody = Int32Array.from(s.bodyNames, (n) => id(OBJ.mjOBJ_BODY.value, n, 'body'));
@@ -194,7 +201,7 @@ export class Simulation {
     this.kpPos = s.mass * ASSIST_POS_OMEGA ** 2;
     this.kdPos = 2 * ASSIST_ZETA * s.mass * ASSIST_POS_OMEGA;
     this.kpRot = inertia * ASSIST_ROT_OMEGA ** 2;
-    this.kdRot = 2 * ASSIST_ZETA * inertia * ASSIST_ROT_OMEGA;
+    this.rotDampRate = 2 * ASSIST_ZETA * ASSIST_ROT_OMEGA;
 
     const g0 = this.rootQpos;
     this.lastGround[0] = data.qpos[g0];
@@ -330,7 +337,18 @@ export class Simulation {
         const u = this.target[7 + this.actHinge[a]] + sp.actionScale * actions[a];
         d.ctrl[a] = Math.min(sp.ctrlHigh[a], Math.max(sp.ctrlLow[a], Number.isFinite(u) ? u : this.target[7 + this.actHinge[a]]));
       }
-    } else for (let k = 0; k < this.nH; k++) d.ctrl[this.hingeAct[k]] = this.target[7 + k];
+    } else {
+      // Position actuators with joint damping pull toward q_ref but brake on q̇, so a moving
+      // reference is followed lead/kp late (0.1 s here): a swing foot landed 0.3 m short of its
+      // step and the body walked off its feet. Leading the target by lead · q̇_ref makes the
+      // torque kp (q_ref − q) + kd (q̇_ref − q̇), a PD on the reference's velocity too.
+      // The lead is capped: a jump in the reference (an IK twist flip) is not a velocity to follow.
+      const T = this.target, B = this.targetBefore, ff = this.hasReference ? 1 / this.controlDt : 0;
+      for (let k = 0; k < this.nH; k++) {
+        const lead = this.pdLead[k] * ff * (T[7 + k] - B[7 + k]);
+        d.ctrl[this.hingeAct[k]] = T[7 + k] + Math.max(-MAX_PD_LEAD, Math.min(MAX_PD_LEAD, lead));
+      }
+    }
     const assist = !(actions && this.policy);
     this.policyActive = !assist;
     if (assist) this.policyMs = 0;
@@ -724,11 +742,11 @@ export class Simulation {
 
   /** Sets xfrc_applied on the pelvis from the spring–damper; returns |force|, |torque| applied. */
   private applyAssist(): [number, number] {
-    const d = this.data, m = this.settings, q = this.rootQpos, v = this.rootDof, b = 6 * this.pelvis;
+    const d = this.data, m = this.settings, q = this.rootQpos, b = 6 * this.pelvis;
     const xf = d.xfrc_applied;
     const k = Math.min(1, Math.max(0, m.assist));
     if (k === 0) return this.clearAssist();
-    const qp = d.qpos, qv = d.qvel;
+    const qp = d.qpos;
     // Position target (MuJoCo frame) and target heading.
     const tgt: Vec3 = [0, 0, 0];
     let yaw: number;
@@ -745,10 +763,16 @@ export class Simulation {
       tgt[2] = this.standHeight;
       yaw = this.heading();
     }
+    // The dampers act on the whole body's motion (centre-of-mass velocity, angular momentum), not on
+    // the pelvis's own: the pelvis is light next to the gains, and damping its velocity at every
+    // substep made it chatter (yaw at ±4 rad/s standing still, the torque at its cap), which tipped
+    // a walking body onto its toes. mj_subtreeVel fills the subtree fields for the pelvis's tree.
+    this.mj.mj_subtreeVel(this.model, d);
+    const p3 = 3 * this.pelvis, vc = d.subtree_linvel, L = d.subtree_angmom;
     const F: Vec3 = [0, 0, 0];
     // The damper pulls toward the reference's velocity, not toward standing still: against a walking
     // reference a plain −kd·v braked the body with several hundred newtons and it fell behind its plan.
-    for (let i = 0; i < 3; i++) F[i] = k * (this.kpPos * (tgt[i] - qp[q + i]) + this.kdPos * (this.refVel[i] - qv[v + i]));
+    for (let i = 0; i < 3; i++) F[i] = k * (this.kpPos * (tgt[i] - qp[q + i]) + this.kdPos * (this.refVel[i] - vc[p3 + i]));
     const fs = capScale(F, m.assistMaxForce);
     // Orientation: from the pelvis quaternion to upright-with-heading, as a world rotation vector.
     const w = qp[q + 3], x = qp[q + 4], y = qp[q + 5], z = qp[q + 6];
@@ -762,10 +786,9 @@ export class Simulation {
     const sn = Math.hypot(ex, ey, ez);
     const angle = 2 * Math.atan2(sn, ew);
     const rv: Vec3 = sn > 1e-12 ? [(ex / sn) * angle, (ey / sn) * angle, (ez / sn) * angle] : [0, 0, 0];
-    // Free-joint angular velocity is in the body frame; rotate to world.
-    const om = rotate(w, x, y, z, [qv[v + 3], qv[v + 4], qv[v + 5]]);
+    // Angular momentum decays at the rate kd / I on every axis, whatever the body's inertia about it.
     const T: Vec3 = [0, 0, 0];
-    for (let i = 0; i < 3; i++) T[i] = k * (this.kpRot * rv[i] - this.kdRot * om[i]);
+    for (let i = 0; i < 3; i++) T[i] = k * (this.kpRot * rv[i] - this.rotDampRate * L[p3 + i]);
     const ts = capScale(T, m.assistMaxTorque);
     for (let i = 0; i < 3; i++) {
       xf[b + i] = F[i];
