@@ -59,6 +59,25 @@ export class Gait {
     this.walk = 0;
   }
 
+  /**
+   * Starts from feet standing where they are (ankle ground positions; heights ignored) with these
+   * yaws, under a pelvis at `pelvis` moving at `vel` (m/s over the ground): a plan continuing a history.
+   */
+  plant(ankle: Record<Side, THREE.Vector3>, yaw: Record<Side, number>, pelvis: THREE.Vector3, vel: THREE.Vector3): void {
+    for (const side of SIDES) {
+      const f = this.feet[side];
+      f.planted.copy(ankle[side]).setY(this.ankleHeight);
+      f.yaw = yaw[side];
+      f.swing = null;
+    }
+    this.prev.copy(pelvis).setY(0);
+    this.vel.copy(vel).setY(0);
+    this.walk = Math.min(1, this.vel.length() / 0.6);
+    // the foot further ahead stepped last: the one behind goes next
+    const ahead = (side: Side) => this.vel.dot(this.feet[side].planted);
+    this.last = ahead('left') > ahead('right') ? 'left' : 'right';
+  }
+
   /** Steps the feet for a pelvis at `pelvis` (ground x, z used) facing `heading`; writes ankle targets and yaws. */
   update(dt: number, pelvis: THREE.Vector3, heading: number, ankle: Record<Side, THREE.Vector3>, yaw: Record<Side, number>): void {
     const ground = pelvis.clone().setY(0);
@@ -114,6 +133,11 @@ export class Gait {
       }
       yaw[side] = f.yaw;
     }
+  }
+
+  /** a foot is in the air */
+  get stepping(): boolean {
+    return SIDES.some((s) => this.feet[s].swing !== null);
   }
 
   /** Pelvis height drop for the current step: low in double support, high over the stance leg. */

@@ -10,10 +10,9 @@
 //  - wave back: the highest reactor wrist above the reactor's head while and after the actor waves;
 //  - calm: the largest horizontal pelvis drift in 10 s with no prompt and a still actor.
 //
-// Calm and wave back run in CI. The handshake is a gate the page does not pass reliably yet (the
-// plans stand, the PD + assist body sinks under them while it walks up and reaches; see the README),
-// so `npm test` (CI) skips it and `npm run test:quality` runs it; the thresholds are the issue's and
-// are not to be loosened to let a weak model through.
+// All three run in CI (`npm test`); the thresholds are the issue's and are not to be loosened to let a
+// weak model through. `npm run test:quality` runs this file (and the policy's 60 s test) on its own.
+// HUMANX_DEBUG=1 prints the handshake's walk-up and reach frame by frame.
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
@@ -41,7 +40,6 @@ const RECOVER_MS = 2000;
 // CI run still stretched the stride to 25 frames and the calm test came to 0.292 m of its 0.3.
 // HUMANX_TIMESCALE=1: real time.
 const TIME_SCALE = Number(process.env.HUMANX_TIMESCALE ?? 0.25);
-const QUALITY = process.env.HUMANX_QUALITY === '1' ? {} : { skip: 'quality gate: npm run test:quality' };
 const ctx = suite();
 const flat = (a, b) => Math.hypot(a[0] - b[0], a[2] - b[2]);
 
@@ -58,7 +56,10 @@ function trace(page, { seconds = Infinity, clipTail = null } = {}) {
       const planAbove = plan ? Math.max(...plan.reactor.map((f) => Math.max(f[J.left_wrist][1], f[J.right_wrist][1]) - f[J.head][1])) : null;
       // and its lowest head: tells a plan that crouched from a body that sank under a standing plan
       const planHead = plan ? Math.min(...plan.reactor.map((f) => f[J.head][1])) : null;
-      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, assist: s.tracker.assistForce, touch: s.contacts.reactorActor });
+      // and how close its wrists come to the actor's right wrist now: tells a plan that did not reach from a body that did not follow
+      const aw = s.actor.joints[J.right_wrist];
+      const planHand = plan ? Math.min(...plan.reactor.flatMap((f) => [f[J.left_wrist], f[J.right_wrist]].map((w) => Math.hypot(w[0] - aw[0], w[1] - aw[1], w[2] - aw[2])))) : null;
+      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, planHand, assist: s.tracker.assistForce, touch: s.contacts.reactorActor });
       if (clipTail !== null && clipEnd === null && (!s.clip || s.clip.done)) clipEnd = s.simTime;
       if (s.simTime - t0 >= seconds || (clipEnd !== null && s.simTime - clipEnd >= clipTail)) return out;
     }
@@ -114,7 +115,7 @@ describe('closed loop: the planner drives the reactor', () => {
     assert.deepEqual(problems, []);
   });
 
-  test('"shake my hand": an emulated person (IWER headset) walks up and offers a hand; the reactor\'s hand meets it within 3 s and it stays standing', QUALITY, async () => {
+  test('"shake my hand": an emulated person (IWER headset) walks up and offers a hand; the reactor\'s hand meets it within 3 s and it stays standing', async () => {
     await fresh(page, 'Shake my hand', 'home', TIME_SCALE);
     await page.evaluate(() => window.humanx.enterXR());
     await until(page, (s) => s.mode === 'emulated-xr' && s.actorSource === 'xr' && s.xrHead, null, { what: 'the XR session' });
@@ -159,10 +160,11 @@ describe('closed loop: the planner drives the reactor', () => {
     const start = Math.min(dist(offered[0].r[J.left_wrist], offered[0].a[J.right_wrist]), dist(offered[0].r[J.right_wrist], offered[0].a[J.right_wrist]));
     const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
     const planHead = Math.min(...tr.map((f) => f.planHead ?? Infinity));
+    const planHand = Math.min(...offered.map((f) => f.planHand ?? Infinity));
     if (process.env.HUMANX_DEBUG) console.log(`walk-up (s: head/pelvis/assist N/contacts): ${walk.join(' ')}`);
     if (process.env.HUMANX_DEBUG) console.log(tr.map((f) => `${(f.t - t0).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.r[J.pelvis][1].toFixed(2)}/${f.assist.toFixed(0)}/${f.touch}`).join(' '));
     console.log(`handshake: actor pelvis ${s0.actor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.a[J.pelvis].map((v) => v.toFixed(2))}, reactor pelvis ${s0.reactor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.r[J.pelvis].map((v) => v.toFixed(2))}`);
-    console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
+    console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (in the plans ${planHand.toFixed(3)} m; ${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
     await page.screenshot({ path: join(ARTIFACTS, 'closed-loop-handshake.png') });
     assert.ok(flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]) < WALKED_UP_M, `the emulated person's body did not walk up with the headset (pelvis to pelvis ${flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]).toFixed(2)} m)`);
     assert.ok(last.a[J.right_wrist][1] > last.a[J.pelvis][1], 'the offered hand is held out above the pelvis');

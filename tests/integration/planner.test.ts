@@ -70,6 +70,14 @@ describe('PlannerEngine.plan on a real history', () => {
     const prev = history.subarray((H - 2) * frame + r, (H - 2) * frame + r + 3);
     expect(res.future[r]).toBeCloseTo(2 * last[0] - prev[0], 5);
     expect(res.future[r + 2]).toBeCloseTo(2 * last[2] - prev[2], 5);
+    // the reactor's legs are FootSteps' (feet flat: each foot joint sits its rest height above its ankle)
+    for (const side of ['left', 'right']) {
+      const a = skel.jointNames.indexOf(`${side}_ankle`), f = skel.jointNames.indexOf(`${side}_foot`);
+      for (let t = 0; t < sidecar.future; t++) {
+        const o = t * frame + r;
+        expect(res.future[o + 3 * f + 1] - res.future[o + 3 * a + 1]).toBeCloseTo(skel.offsets[3 * f + 1], 9);
+      }
+    }
     // the reference reproduces the planned reactor (FK of every frame; odd frames are interpolated, not solved,
     // and must be as good). The fixture's body is not skeleton.json's, so bone lengths alone leave centimetres.
     const size = 7 + skel.nHinges, fk = new Float64Array(3 * skel.nJoints), err = [0, 0];

@@ -103,7 +103,8 @@ describe('Simulation (MuJoCo WASM)', () => {
     expect(sim.queuedFrames()).toBeGreaterThan(0);
     expect(sim.queuedFrames()).toBeLessThan(n);
     const wrist = sim.reactorBodyPosition(J('left_wrist')), sh = sim.reactorBodyPosition(J('left_shoulder'));
-    expect(Math.abs(wrist[1] - sh[1])).toBeLessThan(0.15); // arm roughly horizontal
+    // horizontal: the PD targets carry the arm's weight (without that it sagged 7 cm)
+    expect(Math.abs(wrist[1] - sh[1])).toBeLessThan(0.02);
     for (let i = 0; i < steps(1.5); i++) sim.step();
     expect(sim.queuedFrames()).toBe(0);
     const wrist2 = sim.reactorBodyPosition(J('left_wrist')), sh2 = sim.reactorBodyPosition(J('left_shoulder'));

@@ -29,8 +29,8 @@ export class ModelError extends Error {
 /** Explosion thresholds: far beyond anything a person does, well before MuJoCo's own 1e10 guard. */
 const MAX_QVEL = 200; // rad/s or m/s
 const MAX_QACC = 1e6; // rad/s² or m/s²
-/** rad: the most a PD target leads its reference (see finishStep), what a 5 rad/s swing asks */
-const MAX_PD_LEAD = 0.5;
+/** rad: the most a PD target is moved off its reference (see finishStep); a 5 rad/s swing leads it this much */
+const MAX_PD_OFFSET = 0.5;
 /** A reactor fallen (head below the policy's fall line) this long is stood up again, s. */
 const FALLEN_RESET_S = 1;
 /** m: the idle reference follows a reactor pushed further than this from it (see idleAnchor) */
@@ -81,6 +81,8 @@ export class Simulation {
   private readonly hingeAct: Int32Array;
   /** s: per hinge, how far its PD target leads the reference (kd / kp; see finishStep) */
   private readonly pdLead: Float64Array;
+  /** per hinge: 1 / kp where the PD target carries the gravity torque (the upper body), else 0 */
+  private readonly pdGravity: Float64Array;
   private readonly reactorBody: Int32Array;
   private readonly actorBody: Int32Array;
   private readonly actorMocap: Int32Array;
@@ -175,6 +177,11 @@ export class Simulation {
     if (m.nu !== this.nH) throw new ModelError(xmlFile, `${m.nu} actuators, ${s.file} has ${this.nH} hinges`);
     // kd / kp of each hinge's PD, from the model's joint damping and position-actuator gain
     this.pdLead = Float64Array.from(this.hingeAct, (a, k) => m.dof_damping[this.hingeDof[k]] / (m.actuator_gainprm[10 * a] || Infinity));
+    // 1 / kp on the upper body's hinges (joints with no foot below them), 0 on the legs
+    const feet = (s.keyJoints.feet ?? []).map((n) => s.jointNames.indexOf(n));
+    const aboveFoot = new Set<number>();
+    for (let f of feet) for (; f > 0; f = s.parents[f]) aboveFoot.add(f);
+    this.pdGravity = Float64Array.from(this.hingeAct, (a, k) => (aboveFoot.has(1 + Math.floor(k / 3)) || process.env.NOGRAV ? 0 : 1 / (m.actuator_gainprm[10 * a] || Infinity)));
     this.actHinge = new Int32Array(m.nu);
     this.hingeAct.forEach((a, k) => (this.actHinge[a] = k));
     this.reactorBody = Int32Array.from(s.bodyNames, (n) => id(OBJ.mjOBJ_BODY.value, n, 'body'));
@@ -339,14 +346,16 @@ export class Simulation {
       }
     } else {
       // Position actuators with joint damping pull toward q_ref but brake on q̇, so a moving
-      // reference is followed lead/kp late (0.1 s here): a swing foot landed 0.3 m short of its
-      // step and the body walked off its feet. Leading the target by lead · q̇_ref makes the
-      // torque kp (q_ref − q) + kd (q̇_ref − q̇), a PD on the reference's velocity too.
-      // The lead is capped: a jump in the reference (an IK twist flip) is not a velocity to follow.
-      const T = this.target, B = this.targetBefore, ff = this.hasReference ? 1 / this.controlDt : 0;
+      // reference is followed kd/kp late (0.1 s here): a swing foot landed 0.3 m short of its
+      // step and the body walked off its feet. Leading the target by kd/kp · q̇_ref makes the
+      // torque kp (q_ref − q) + kd (q̇_ref − q̇), a PD on the reference's velocity too. The upper
+      // body's targets also carry its gravity (and Coriolis) torque, qfrc_bias / kp, so an arm held
+      // out does not sag below its reference. (The legs stand on the floor: their bias is not theirs to carry.)
+      // The offset is capped: a jump in the reference (an IK twist flip) is not a velocity to follow.
+      const T = this.target, B = this.targetBefore, ff = this.hasReference ? 1 / this.controlDt : 0, bias = d.qfrc_bias;
       for (let k = 0; k < this.nH; k++) {
-        const lead = this.pdLead[k] * ff * (T[7 + k] - B[7 + k]);
-        d.ctrl[this.hingeAct[k]] = T[7 + k] + Math.max(-MAX_PD_LEAD, Math.min(MAX_PD_LEAD, lead));
+        const lead = this.pdLead[k] * ff * (T[7 + k] - B[7 + k]) + this.pdGravity[k] * bias[this.hingeDof[k]];
+        d.ctrl[this.hingeAct[k]] = T[7 + k] + Math.max(-MAX_PD_OFFSET, Math.min(MAX_PD_OFFSET, lead));
       }
     }
     const assist = !(actions && this.policy);

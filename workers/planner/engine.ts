@@ -11,6 +11,7 @@
 import * as ort from 'onnxruntime-web';
 import type { Skeleton } from '../../src/core/skeleton';
 import { mix } from '../../src/planner/blend';
+import { FootSteps } from '../../src/planner/footsteps';
 import { PoseIk } from '../../src/planner/ik';
 import { Representation } from '../../src/planner/representation';
 import { ddimSample, gaussianNoise, type Denoiser } from '../../src/planner/sampler';
@@ -83,6 +84,7 @@ export class PlanError extends Error {
 export class PlannerEngine {
   readonly rep: Representation;
   private readonly ik: PoseIk;
+  private readonly steps: FootSteps;
   private seed = 1;
 
   private constructor(
@@ -92,6 +94,7 @@ export class PlannerEngine {
   ) {
     this.rep = new Representation(opts.sidecar, opts.skeleton);
     this.ik = new PoseIk(opts.skeleton);
+    this.steps = new FootSteps(opts.skeleton);
   }
 
   static async create(opts: EngineOptions): Promise<PlannerEngine> {
@@ -155,6 +158,8 @@ export class PlannerEngine {
     const future = rep.recover(rep.denormalise(z), sc.future, tf);
     rep.anchorReactor(future, req.history, sc.history);
     const reactor = sc.people.reactor * skeleton.nJoints * 3;
+    // the planner's walks glide; a simulated body needs steps (src/planner/footsteps.ts)
+    this.steps.apply(future, sc.future, req.history, sc.history, rep.frameSize, reactor);
     // IK on every other frame (and the last); a frame between is the mean of its neighbours'
     // angles (30 fps motion hardly bends in 1/15 s, and the IK is half the plan) unless they
     // differ by more than JUMP somewhere (the IK chose another twist there): then it is solved

@@ -1,0 +1,142 @@
+/**
+ * Steps under a plan whose feet glide.
+ *
+ * The shipped planner walks the reactor's pelvis but slides its feet over the floor: walking up for a
+ * handshake its ankles never rose above 8 cm while the pelvis moved at 0.7–1.4 m/s (the procedural
+ * walks it learnt from lift them 14–18 cm), with 2, 4 or 10 DDIM steps alike. A simulated body cannot
+ * slide its feet: the root assist dragged the pelvis along the plan, the feet stayed behind, and the
+ * body ended leaning on its toes. So the plan's legs are replaced by steps: the actor's procedural
+ * gait (src/actor/gait.ts) walks the plan's pelvis path from where the history's feet stand, and
+ * two-bone IK puts each leg on its foot; the body bobs down with the steps (up to 4.5 cm) and is
+ * otherwise the planner's: pelvis path, spine, arms and head.
+ *
+ * A foot in the air when a plan begins is put down where it is (the gait's swing does not carry over
+ * from one plan to the next); the physics' 5-frame cross-fade between plans smooths that.
+ */
+
+import * as THREE from 'three';
+import { SIDES, type Side } from '../actor/body';
+import { Gait } from '../actor/gait';
+import { twoBoneIK } from '../actor/ik';
+import { offsetOf } from '../actor/pose';
+import { forwardKinematics } from '../core/fk';
+import type { Skeleton } from '../core/skeleton';
+
+const UP = new THREE.Vector3(0, 1, 0);
+const FORWARD = new THREE.Vector3(0, 0, 1);
+
+interface Leg {
+  hip: number;
+  knee: number;
+  ankle: number;
+  foot: number;
+}
+
+export class FootSteps {
+  private readonly gait: Gait;
+  private readonly legs: Record<Side, Leg>;
+  private readonly j: { pelvis: number; leftHip: number; rightHip: number };
+  private readonly u: Record<Side, { thigh: THREE.Vector3; shin: THREE.Vector3; foot: THREE.Vector3 }>;
+  private readonly ankle: Record<Side, THREE.Vector3> = { left: new THREE.Vector3(), right: new THREE.Vector3() };
+  private readonly yaw: Record<Side, number> = { left: 0, right: 0 };
+  private readonly qHip = new THREE.Quaternion();
+  private readonly qKnee = new THREE.Quaternion();
+  private readonly qFoot = new THREE.Quaternion();
+  private readonly v = new THREE.Vector3();
+  private readonly hip = new THREE.Vector3();
+  private readonly pole = new THREE.Vector3();
+  private readonly reached = new THREE.Vector3();
+  /** per plan frame: the gait's ankles (2 × 3), foot yaws (2) and bob */
+  private track = new Float64Array(0);
+
+  constructor(private readonly skel: Skeleton) {
+    const id = (n: string) => {
+      const i = skel.jointNames.indexOf(n);
+      if (i < 0) throw new Error(`${skel.file}: footsteps need a joint "${n}"`);
+      return i;
+    };
+    const leg = (s: Side): Leg => ({ hip: id(`${s}_hip`), knee: id(`${s}_knee`), ankle: id(`${s}_ankle`), foot: id(`${s}_foot`) });
+    this.legs = { left: leg('left'), right: leg('right') };
+    this.j = { pelvis: 0, leftHip: this.legs.left.hip, rightHip: this.legs.right.hip };
+    const u = (l: Leg) => ({ thigh: offsetOf(skel, l.knee), shin: offsetOf(skel, l.ankle), foot: offsetOf(skel, l.foot) });
+    this.u = { left: u(this.legs.left), right: u(this.legs.right) };
+    // feet as wide as the reactor stands (its idle reference is the default pose), planted as low as the rest pose's
+    const L = this.legs.left, pose = new Float64Array(3 * skel.nJoints);
+    forwardKinematics(skel, [0, skel.rest[1], 0], [1, 0, 0, 0], skel.defaultPose, pose);
+    this.gait = new Gait(Math.abs(pose[3 * L.ankle] - pose[0]), skel.rest[3 * L.ankle + 1]);
+  }
+
+  /**
+   * Rewrites the reactor's legs in `future` (F frames of `frameSize` floats, the reactor's J × 3 joints
+   * at `offset` in each) as steps along its pelvis path, starting from the feet of the last frame of
+   * `history` (same layout, H frames). A plan in which no foot needs a step keeps its own legs: the
+   * history the planner is sent is its own plans' posture (history.ts), and standing legs of IK's
+   * instead of its own weakened its answers (the wave back's wrist over the head: 0.16–0.18 m → 0.00–0.12 m
+   * in the page). Returns whether it stepped.
+   */
+  apply(future: Float32Array | Float64Array, F: number, history: ArrayLike<number>, H: number, frameSize: number, offset: number): boolean {
+    const g = this.gait, fps = this.skel.fps;
+    const last = (H - 1) * frameSize + offset, before = Math.max(0, H - 2) * frameSize + offset;
+    const at = (a: ArrayLike<number>, o: number, j: number, out: THREE.Vector3) => out.set(a[o + 3 * j], a[o + 3 * j + 1], a[o + 3 * j + 2]);
+    const pelvis = at(history, last, 0, new THREE.Vector3());
+    const vel = at(history, before, 0, new THREE.Vector3()).sub(pelvis).multiplyScalar(-fps).setY(0);
+    for (const s of SIDES) {
+      const l = this.legs[s];
+      at(history, last, l.ankle, this.ankle[s]);
+      at(history, last, l.foot, this.v).sub(this.ankle[s]);
+      this.yaw[s] = Math.atan2(this.v.x, this.v.z);
+    }
+    g.plant(this.ankle, this.yaw, pelvis, vel);
+    // the gait first (per frame: both ankles, both yaws, the bob), then the legs if it stepped
+    if (this.track.length < 9 * F) this.track = new Float64Array(9 * F);
+    const k = this.track;
+    let stepped = false;
+    for (let t = 0; t < F; t++) {
+      g.update(1 / fps, at(future, t * frameSize + offset, 0, pelvis), this.heading(future, t * frameSize + offset), this.ankle, this.yaw);
+      stepped ||= g.stepping;
+      SIDES.forEach((s, i) => {
+        this.ankle[s].toArray(k, 9 * t + 3 * i);
+        k[9 * t + 6 + i] = this.yaw[s];
+      });
+      k[9 * t + 8] = g.bob();
+    }
+    if (!stepped) return false;
+    for (let t = 0; t < F; t++) {
+      const o = t * frameSize + offset;
+      // the whole body as low as the gait's bob: a pelvis held at standing height cannot reach a long step
+      // (walking at 1.2 m/s the simulated head sank to 0.86 × standing without it, 0.94 with it)
+      for (let j = 0; j < this.skel.nJoints; j++) future[o + 3 * j + 1] -= k[9 * t + 8];
+      SIDES.forEach((s, i) => {
+        this.ankle[s].fromArray(k, 9 * t + 3 * i);
+        this.yaw[s] = k[9 * t + 6 + i];
+        this.placeLeg(future, o, s);
+      });
+    }
+    return true;
+  }
+
+  /** The pelvis's heading from its hips (0 faces +Z; left is +X). */
+  private heading(a: ArrayLike<number>, o: number): number {
+    const l = o + 3 * this.j.leftHip, r = o + 3 * this.j.rightHip;
+    return Math.atan2(-(a[l + 2] - a[r + 2]), a[l] - a[r]);
+  }
+
+  /** Knee, ankle and foot of one leg for its hip (as planned) and the gait's ankle target, foot flat. */
+  private placeLeg(a: Float32Array | Float64Array, o: number, s: Side): void {
+    const l = this.legs[s], u = this.u[s], v = this.v;
+    this.hip.set(a[o + 3 * l.hip], a[o + 3 * l.hip + 1], a[o + 3 * l.hip + 2]);
+    this.qFoot.setFromAxisAngle(UP, this.yaw[s]);
+    // knees bend forward: towards where the body and the foot face
+    this.pole.copy(FORWARD).applyAxisAngle(UP, this.heading(a, o)).add(v.copy(FORWARD).applyQuaternion(this.qFoot));
+    const reached = this.reached;
+    twoBoneIK(this.hip, this.ankle[s], u.thigh, u.shin, FORWARD, this.pole, this.qHip, this.qKnee, reached);
+    const put = (j: number, p: THREE.Vector3) => {
+      a[o + 3 * j] = p.x;
+      a[o + 3 * j + 1] = p.y;
+      a[o + 3 * j + 2] = p.z;
+    };
+    put(l.knee, v.copy(u.thigh).applyQuaternion(this.qHip).add(this.hip));
+    put(l.ankle, reached);
+    put(l.foot, v.copy(u.foot).applyQuaternion(this.qFoot).add(reached));
+  }
+}

@@ -1,0 +1,112 @@
+import { readFileSync } from 'node:fs';
+import { describe, expect, it } from 'vitest';
+import { forwardKinematics } from '../../src/core/fk';
+import { parseSkeletonText } from '../../src/core/skeleton';
+import { FootSteps } from '../../src/planner/footsteps';
+
+const skel = parseSkeletonText(readFileSync('public/models/skeleton.json', 'utf8'), 'public/models/skeleton.json');
+const J = skel.nJoints, J3 = 3 * J, fps = skel.fps;
+const id = (n: string) => skel.jointNames.indexOf(n);
+const LEGS = ['left', 'right'].flatMap((s) => ['knee', 'ankle', 'foot'].map((p) => id(`${s}_${p}`)));
+const ANKLES = [id('left_ankle'), id('right_ankle')];
+
+/**
+ * One person in the default pose with the pelvis at (x, z), 3 cm below its rest height (a straight leg
+ * cannot reach a foot moved sideways), facing +Z: its feet go where the pelvis goes (a glide).
+ */
+function standing(x: number, z: number, out: Float64Array, o: number): void {
+  const pose = new Float64Array(J3);
+  forwardKinematics(skel, [x, skel.rest[1] - 0.03, z], [1, 0, 0, 0], skel.defaultPose, pose);
+  out.set(pose, o);
+}
+const frames = (n: number, z: (t: number) => number) => {
+  const a = new Float64Array(n * J3);
+  for (let t = 0; t < n; t++) standing(0, z(t), a, t * J3);
+  return a;
+};
+const ankleHeight = (a: Float64Array, t: number, j: number) => a[t * J3 + 3 * j + 1];
+const len = (a: Float64Array, o: number, i: number, k: number) => Math.hypot(a[o + 3 * i] - a[o + 3 * k], a[o + 3 * i + 1] - a[o + 3 * k + 1], a[o + 3 * i + 2] - a[o + 3 * k + 2]);
+
+describe('FootSteps: the plan\'s legs step instead of gliding', () => {
+  const H = 20, F = 40, speed = 0.7;
+  const history = frames(H, () => 0);
+  const stand = skel.rest[3 * ANKLES[0] + 1]; // a planted ankle's height: the rest pose's, feet flat
+
+  it('a pelvis gliding 0.9 m at 0.7 m/s: the feet lift, stand still while down, and keep up with the body', () => {
+    const plan = frames(F, (t) => (speed * (t + 1)) / fps), glided = plan.slice();
+    expect(new FootSteps(skel).apply(plan, F, history, H, J3, 0)).toBe(true);
+    let lift = 0, slide = 0;
+    for (let t = 0; t < F; t++)
+      for (const j of ANKLES) {
+        lift = Math.max(lift, ankleHeight(plan, t, j) - stand);
+        const down = (u: number) => ankleHeight(plan, u, j) < stand + 0.002;
+        if (t > 0 && down(t) && down(t - 1)) slide = Math.max(slide, Math.hypot(plan[t * J3 + 3 * j] - plan[(t - 1) * J3 + 3 * j], plan[t * J3 + 3 * j + 2] - plan[(t - 1) * J3 + 3 * j + 2]));
+      }
+    expect(Math.max(...glided.filter((_, i) => ANKLES.some((j) => i % J3 === 3 * j + 1))) - stand).toBeLessThan(0.01); // the input glides
+    expect(lift).toBeGreaterThan(0.04);
+    expect(slide).toBeLessThan(1e-3);
+    // by the end the feet are under the body, not left behind at the start
+    const end = (F - 1) * J3, pelvisZ = plan[end + 2];
+    for (const j of ANKLES) expect(Math.abs(plan[end + 3 * j + 2] - pelvisZ)).toBeLessThan(0.35);
+    // bones keep their lengths; everything but knees, ankles and feet is the planner's
+    for (let t = 0; t < F; t++)
+      for (const s of ['left', 'right']) {
+        const [hip, knee, ankle, foot] = ['hip', 'knee', 'ankle', 'foot'].map((p) => id(`${s}_${p}`));
+        expect(len(plan, t * J3, hip, knee)).toBeCloseTo(len(glided, t * J3, hip, knee), 9);
+        expect(len(plan, t * J3, knee, ankle)).toBeCloseTo(len(glided, t * J3, knee, ankle), 9);
+        expect(len(plan, t * J3, ankle, foot)).toBeCloseTo(len(glided, t * J3, ankle, foot), 9);
+      }
+    // the rest is the planner's, the whole body bobbing down with the steps (one drop per frame, at most 4.5 cm)
+    for (let t = 0; t < F; t++) {
+      const drop = glided[t * J3 + 1] - plan[t * J3 + 1];
+      expect(drop).toBeGreaterThanOrEqual(0);
+      expect(drop).toBeLessThanOrEqual(0.045 + 1e-9);
+      for (let j = 0; j < J; j++) {
+        if (LEGS.includes(j)) continue;
+        const o = t * J3 + 3 * j;
+        expect(plan[o]).toBe(glided[o]);
+        expect(plan[o + 1]).toBeCloseTo(glided[o + 1] - drop, 12);
+        expect(plan[o + 2]).toBe(glided[o + 2]);
+      }
+    }
+  });
+
+  it('a pelvis standing still: feet near their place keep the plan\'s own legs; one far off steps back', () => {
+    const plant = (dx: number) => {
+      const h = history.slice();
+      for (const j of [id('left_ankle'), id('left_foot')]) h[(H - 1) * J3 + 3 * j] += dx;
+      const plan = frames(F, () => 0), own = plan.slice();
+      const stepped = new FootSteps(skel).apply(plan, F, h, H, J3, 0);
+      return { h, plan, own, stepped };
+    };
+    const a = id('left_ankle'), last = (H - 1) * J3 + 3 * a;
+    const near = plant(0.02);
+    expect(near.stepped).toBe(false);
+    expect([...near.plan]).toEqual([...near.own]);
+    const far = plant(0.15), end = (F - 1) * J3 + 3 * a;
+    expect(far.stepped).toBe(true);
+    expect(Math.max(...Array.from({ length: F }, (_, t) => ankleHeight(far.plan, t, a))) - stand).toBeGreaterThan(0.02);
+    expect(Math.abs(far.plan[end] - history[last])).toBeLessThan(0.01); // back under the hip, where it stood
+    // the other foot stays where the history had it, flat on the floor
+    const r = id('right_ankle');
+    for (let t = 0; t < F; t++) {
+      expect(far.plan[t * J3 + 3 * r]).toBeCloseTo(far.h[(H - 1) * J3 + 3 * r], 9);
+      expect(ankleHeight(far.plan, t, r)).toBeCloseTo(stand, 9);
+    }
+  });
+
+  it('two people per frame: only the reactor\'s legs change', () => {
+    const both = (a: Float64Array, n: number) => {
+      const out = new Float64Array(n * 2 * J3);
+      for (let t = 0; t < n; t++) {
+        standing(3, 3, out, t * 2 * J3); // the actor
+        out.set(a.subarray(t * J3, (t + 1) * J3), t * 2 * J3 + J3);
+      }
+      return out;
+    };
+    const plan = both(frames(F, (t) => (speed * (t + 1)) / fps), F), before = plan.slice();
+    new FootSteps(skel).apply(plan, F, both(history, H), H, 2 * J3, J3);
+    for (let t = 0; t < F; t++) for (let i = 0; i < J3; i++) expect(plan[t * 2 * J3 + i]).toBe(before[t * 2 * J3 + i]); // the actor
+    expect(plan.some((v, i) => v !== before[i])).toBe(true);
+  });
+});
