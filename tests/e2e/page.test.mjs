@@ -64,7 +64,17 @@ describe('desktop page', () => {
   test('dragging the actor\'s hand moves it by IK', async () => {
     await page.evaluate(() => window.humanx.walkTo(0, 1.5));
     await until(page, (s) => s.walkTarget === null && Math.abs(s.actor.joints[0][2] - 1.5) < 0.1, null, { timeout: 20_000, what: 'the actor to walk back' });
-    const s0 = await state(page);
+    // and to come to rest: the press goes where the hand was when the state was read (in a fresh-clone CI
+    // run the press missed the hand, most likely one still settling from the walk, hit the floor behind
+    // it and walked the actor 8.7 m off)
+    let s0 = await state(page);
+    for (let i = 0; i < 40; i++) {
+      await new Promise((r) => setTimeout(r, 250));
+      const s = await state(page);
+      const still = [J.left_wrist, J.right_wrist].every((j) => dist(s.actor.joints[j], s0.actor.joints[j]) < 0.005);
+      s0 = s;
+      if (still) break;
+    }
     // Grab the hand on the camera's side (the camera starts out on +X), not one behind the body.
     const w = s0.actor.joints[J.left_wrist][0] > s0.actor.joints[J.right_wrist][0] ? J.left_wrist : J.right_wrist;
     const wrist0 = s0.actor.joints[w];
