@@ -181,7 +181,7 @@ export class Simulation {
     const feet = (s.keyJoints.feet ?? []).map((n) => s.jointNames.indexOf(n));
     const aboveFoot = new Set<number>();
     for (let f of feet) for (; f > 0; f = s.parents[f]) aboveFoot.add(f);
-    this.pdGravity = Float64Array.from(this.hingeAct, (a, k) => (aboveFoot.has(1 + Math.floor(k / 3)) || process.env.NOGRAV ? 0 : 1 / (m.actuator_gainprm[10 * a] || Infinity)));
+    this.pdGravity = Float64Array.from(this.hingeAct, (a, k) => (aboveFoot.has(1 + Math.floor(k / 3)) ? 0 : 1 / (m.actuator_gainprm[10 * a] || Infinity)));
     this.actHinge = new Int32Array(m.nu);
     this.hingeAct.forEach((a, k) => (this.actHinge[a] = k));
     this.reactorBody = Int32Array.from(s.bodyNames, (n) => id(OBJ.mjOBJ_BODY.value, n, 'body'));
