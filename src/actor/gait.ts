@@ -14,6 +14,8 @@ const STEP_TRIGGER_M = 0.06;
 const STEP_TRIGGER_RAD = 0.3;
 /** beyond this the feet are teleported (e.g. a jump in the tracked head) */
 const SNAP_M = 1.2;
+/** m/s: from this ground speed on the gait counts as a full walk (arm swing, bob) */
+const WALK_SPEED = 0.6;
 
 interface Foot {
   planted: THREE.Vector3;
@@ -72,7 +74,7 @@ export class Gait {
     }
     this.prev.copy(pelvis).setY(0);
     this.vel.copy(vel).setY(0);
-    this.walk = Math.min(1, this.vel.length() / 0.6);
+    this.walk = Math.min(1, this.vel.length() / WALK_SPEED);
     // the foot further ahead stepped last: the one behind goes next
     const ahead = (side: Side) => this.vel.dot(this.feet[side].planted);
     this.last = ahead('left') > ahead('right') ? 'left' : 'right';
@@ -84,7 +86,7 @@ export class Gait {
     if (dt > 0) this.vel.lerp(ground.clone().sub(this.prev).divideScalar(dt), Math.min(1, dt * 10));
     this.prev.copy(ground);
     const speed = this.vel.length();
-    this.walk += (Math.min(1, speed / 0.6) - this.walk) * Math.min(1, dt * 6);
+    this.walk += (Math.min(1, speed / WALK_SPEED) - this.walk) * Math.min(1, dt * 6);
     const lead = this.vel.clone().multiplyScalar(SWING_S);
     const home = new THREE.Vector3();
 

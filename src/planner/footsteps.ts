@@ -35,7 +35,6 @@ interface Leg {
 export class FootSteps {
   private readonly gait: Gait;
   private readonly legs: Record<Side, Leg>;
-  private readonly j: { pelvis: number; leftHip: number; rightHip: number };
   private readonly u: Record<Side, { thigh: THREE.Vector3; shin: THREE.Vector3; foot: THREE.Vector3 }>;
   private readonly ankle: Record<Side, THREE.Vector3> = { left: new THREE.Vector3(), right: new THREE.Vector3() };
   private readonly yaw: Record<Side, number> = { left: 0, right: 0 };
@@ -46,7 +45,7 @@ export class FootSteps {
   private readonly hip = new THREE.Vector3();
   private readonly pole = new THREE.Vector3();
   private readonly reached = new THREE.Vector3();
-  /** per plan frame: the gait's ankles (2 × 3), foot yaws (2) and bob */
+  /** per plan frame: the gait's ankles (2 × 3), foot yaws (2), bob and the pelvis's heading */
   private track = new Float64Array(0);
 
   constructor(private readonly skel: Skeleton) {
@@ -57,7 +56,6 @@ export class FootSteps {
     };
     const leg = (s: Side): Leg => ({ hip: id(`${s}_hip`), knee: id(`${s}_knee`), ankle: id(`${s}_ankle`), foot: id(`${s}_foot`) });
     this.legs = { left: leg('left'), right: leg('right') };
-    this.j = { pelvis: 0, leftHip: this.legs.left.hip, rightHip: this.legs.right.hip };
     const u = (l: Leg) => ({ thigh: offsetOf(skel, l.knee), shin: offsetOf(skel, l.ankle), foot: offsetOf(skel, l.foot) });
     this.u = { left: u(this.legs.left), right: u(this.legs.right) };
     // feet as wide as the reactor stands (its idle reference is the default pose), planted as low as the rest pose's
@@ -87,29 +85,32 @@ export class FootSteps {
       this.yaw[s] = Math.atan2(this.v.x, this.v.z);
     }
     g.plant(this.ankle, this.yaw, pelvis, vel);
-    // the gait first (per frame: both ankles, both yaws, the bob), then the legs if it stepped
-    if (this.track.length < 9 * F) this.track = new Float64Array(9 * F);
+    // the gait first (per frame: both ankles, both yaws, the bob, the heading), then the legs if it stepped
+    const n = 10;
+    if (this.track.length < n * F) this.track = new Float64Array(n * F);
     const k = this.track;
     let stepped = false;
     for (let t = 0; t < F; t++) {
-      g.update(1 / fps, at(future, t * frameSize + offset, 0, pelvis), this.heading(future, t * frameSize + offset), this.ankle, this.yaw);
+      const o = t * frameSize + offset, heading = this.heading(future, o);
+      g.update(1 / fps, at(future, o, 0, pelvis), heading, this.ankle, this.yaw);
       stepped ||= g.stepping;
       SIDES.forEach((s, i) => {
-        this.ankle[s].toArray(k, 9 * t + 3 * i);
-        k[9 * t + 6 + i] = this.yaw[s];
+        this.ankle[s].toArray(k, n * t + 3 * i);
+        k[n * t + 6 + i] = this.yaw[s];
       });
-      k[9 * t + 8] = g.bob();
+      k[n * t + 8] = g.bob();
+      k[n * t + 9] = heading;
     }
     if (!stepped) return false;
     for (let t = 0; t < F; t++) {
       const o = t * frameSize + offset;
       // the whole body as low as the gait's bob: a pelvis held at standing height cannot reach a long step
       // (walking at 1.2 m/s the simulated head sank to 0.86 × standing without it, 0.94 with it)
-      for (let j = 0; j < this.skel.nJoints; j++) future[o + 3 * j + 1] -= k[9 * t + 8];
+      for (let j = 0; j < this.skel.nJoints; j++) future[o + 3 * j + 1] -= k[n * t + 8];
       SIDES.forEach((s, i) => {
-        this.ankle[s].fromArray(k, 9 * t + 3 * i);
-        this.yaw[s] = k[9 * t + 6 + i];
-        this.placeLeg(future, o, s);
+        this.ankle[s].fromArray(k, n * t + 3 * i);
+        this.yaw[s] = k[n * t + 6 + i];
+        this.placeLeg(future, o, s, k[n * t + 9]);
       });
     }
     return true;
@@ -117,17 +118,17 @@ export class FootSteps {
 
   /** The pelvis's heading from its hips (0 faces +Z; left is +X). */
   private heading(a: ArrayLike<number>, o: number): number {
-    const l = o + 3 * this.j.leftHip, r = o + 3 * this.j.rightHip;
+    const l = o + 3 * this.legs.left.hip, r = o + 3 * this.legs.right.hip;
     return Math.atan2(-(a[l + 2] - a[r + 2]), a[l] - a[r]);
   }
 
-  /** Knee, ankle and foot of one leg for its hip (as planned) and the gait's ankle target, foot flat. */
-  private placeLeg(a: Float32Array | Float64Array, o: number, s: Side): void {
+  /** Knee, ankle and foot of one leg for its hip (as planned) and the gait's ankle target, foot flat; `heading`: the pelvis's. */
+  private placeLeg(a: Float32Array | Float64Array, o: number, s: Side, heading: number): void {
     const l = this.legs[s], u = this.u[s], v = this.v;
     this.hip.set(a[o + 3 * l.hip], a[o + 3 * l.hip + 1], a[o + 3 * l.hip + 2]);
     this.qFoot.setFromAxisAngle(UP, this.yaw[s]);
     // knees bend forward: towards where the body and the foot face
-    this.pole.copy(FORWARD).applyAxisAngle(UP, this.heading(a, o)).add(v.copy(FORWARD).applyQuaternion(this.qFoot));
+    this.pole.copy(FORWARD).applyAxisAngle(UP, heading).add(v.copy(FORWARD).applyQuaternion(this.qFoot));
     const reached = this.reached;
     twoBoneIK(this.hip, this.ankle[s], u.thigh, u.shin, FORWARD, this.pole, this.qHip, this.qKnee, reached);
     const put = (j: number, p: THREE.Vector3) => {
