@@ -10,10 +10,11 @@
 //  - wave back: the highest reactor wrist above the reactor's head while and after the actor waves;
 //  - calm: the largest horizontal pelvis drift in 10 s with no prompt and a still actor.
 //
-// Calm and wave back run in CI. The handshake passed 15 of 16 runs after the plans got steps (the 16th,
-// a fresh-clone CI run: the reactor stepped 0.4 m sideways, hands 0.28 m apart), which is not reliable
-// enough for a gate that must be green, so `npm test` (CI) skips it and `npm run test:quality` runs it;
-// the thresholds are the issue's and are not to be loosened to let a weak model through.
+// All three run in CI; the thresholds are the issue's and are not to be loosened to let a weak model through.
+// The handshake gets one retry from a fresh start: it passed 30 of 31 runs (session 9: 15 of 16, the
+// failure a fresh-clone CI run in which the reactor stepped 0.4 m sideways and the hands stayed 0.28 m
+// apart; session 10: 15 of 15), too often red for a gate without the retry, which a model that does not
+// answer still fails.
 // HUMANX_DEBUG=1 prints the handshake's walk-up and reach frame by frame.
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
@@ -42,7 +43,6 @@ const RECOVER_MS = 2000;
 // CI run still stretched the stride to 25 frames and the calm test came to 0.292 m of its 0.3.
 // HUMANX_TIMESCALE=1: real time.
 const TIME_SCALE = Number(process.env.HUMANX_TIMESCALE ?? 0.25);
-const QUALITY = process.env.HUMANX_QUALITY === '1' ? {} : { skip: 'quality gate: npm run test:quality' };
 const ctx = suite();
 const flat = (a, b) => Math.hypot(a[0] - b[0], a[2] - b[2]);
 
@@ -92,6 +92,71 @@ async function fresh(page, preset, where = 'here', timeScale = 1) {
   await until(page, (x, n) => x.planner.plansMade >= n + 2, s.planner.plansMade, { timeout: 20_000, what: 'plans after the reset' });
 }
 
+/**
+ * One handshake from a fresh start at home: the emulated person walks up and holds a hand out; returns what
+ * the reactor did wrong (empty: it met the hand in time and stood). The scenario's own checks throw.
+ */
+async function shakeHands(page) {
+  await fresh(page, 'Shake my hand', 'home', TIME_SCALE);
+  await page.evaluate(() => window.humanx.enterXR());
+  await until(page, (s) => s.mode === 'emulated-xr' && s.actorSource === 'xr' && s.xrHead, null, { what: 'the XR session' });
+  // the headset's space: it starts at the actor's place, looking at the reactor along −Z
+  await page.evaluate(() => window.humanx.setHeadPose([0, 1.6, 0]));
+  const s0 = await until(page, (s) => s.xrHead && Math.abs(s.xrHead.pos[1] - 1.6) < 0.01, null, { what: 'the headset at its start' });
+  const origin = [s0.xrHead.pos[0], 0, s0.xrHead.pos[2]];
+  // the person walks up to the reactor, wherever the prompt has taken it (it may come towards them too),
+  // 5 cm per 0.1 s, and stops at the distance people shake hands at (pelvis to pelvis ≈ 0.6–0.7 m in the
+  // procedural handshakes; the head is over the pelvis)
+  const head = [0, 1.6, 0];
+  let toward = [0, -1];
+  const walk = [];
+  for (let i = 0; i < 40; i++) {
+    const sw = await state(page), r = sw.reactor.joints[J.pelvis];
+    walk.push(`${(sw.simTime - s0.simTime).toFixed(2)}:${sw.reactor.joints[J.head][1].toFixed(2)}/${r[1].toFixed(2)}/${sw.tracker.assistForce.toFixed(0)}/${sw.contacts.reactorActor}`);
+    const dx = r[0] - origin[0] - head[0], dz = r[2] - origin[2] - head[2], gap = Math.hypot(dx, dz);
+    toward = [dx / gap, dz / gap];
+    if (gap <= SHAKE_GAP_M) break;
+    const step = Math.min(0.05, gap - SHAKE_GAP_M);
+    head[0] += step * toward[0];
+    head[2] += step * toward[1];
+    await page.evaluate((p) => window.humanx.setHeadPose(p), head);
+    await sleep(100 / TIME_SCALE);
+  }
+  // and hold the right controller out towards the reactor at handshake height, 0.35 m in front of the head
+  const hand = [head[0] + 0.35 * toward[0] - 0.05 * toward[1], 1.0, head[2] + 0.35 * toward[1] + 0.05 * toward[0]];
+  const t0 = await page.evaluate((hand) => {
+    window.humanx.setControllerPose('right', hand);
+    return window.humanx.state().simTime;
+  }, hand);
+  const tr = await trace(page, { seconds: HAND_WITHIN_S + 0.5 });
+  await page.evaluate(() => window.humanx.exitXR());
+  const offered = tr.filter((f) => f.t >= t0 && f.t <= t0 + HAND_WITHIN_S);
+  let best = Infinity, at = null;
+  for (const f of offered)
+    for (const rw of [J.left_wrist, J.right_wrist]) {
+      const d = dist(f.r[rw], f.a[J.right_wrist]);
+      if (d < best) [best, at] = [d, f.t - t0];
+    }
+  const last = offered.at(-1);
+  const start = Math.min(dist(offered[0].r[J.left_wrist], offered[0].a[J.right_wrist]), dist(offered[0].r[J.right_wrist], offered[0].a[J.right_wrist]));
+  const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
+  const planHead = Math.min(...tr.map((f) => f.planHead ?? Infinity));
+  const planHand = Math.min(...offered.map((f) => f.planHand ?? Infinity));
+  if (process.env.HUMANX_DEBUG) console.log(`walk-up (s: head/pelvis/assist N/contacts): ${walk.join(' ')}`);
+  const hands = (f) => Math.min(dist(f.r[J.left_wrist], f.a[J.right_wrist]), dist(f.r[J.right_wrist], f.a[J.right_wrist]));
+  if (process.env.HUMANX_DEBUG) console.log(`reach (s: head/pelvis/assist N/contacts/hands/plan's hands/pelvis gap/plans): ${tr.map((f) => `${(f.t - t0).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.r[J.pelvis][1].toFixed(2)}/${f.assist.toFixed(0)}/${f.touch}/${hands(f).toFixed(2)}/${f.planHand?.toFixed(2)}/${flat(f.a[J.pelvis], f.r[J.pelvis]).toFixed(2)}/${f.plans}`).join(' ')}`);
+  console.log(`handshake: actor pelvis ${s0.actor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.a[J.pelvis].map((v) => v.toFixed(2))}, reactor pelvis ${s0.reactor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.r[J.pelvis].map((v) => v.toFixed(2))}`);
+  console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (in the plans ${planHand.toFixed(3)} m; ${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
+  await page.screenshot({ path: join(ARTIFACTS, 'closed-loop-handshake.png') });
+  assert.ok(flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]) < WALKED_UP_M, `the emulated person's body did not walk up with the headset (pelvis to pelvis ${flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]).toFixed(2)} m)`);
+  assert.ok(last.a[J.right_wrist][1] > last.a[J.pelvis][1], 'the offered hand is held out above the pelvis');
+  const failures = [];
+  if (tr.at(-1).resets !== s0.resetCount) failures.push('the reactor fell or was reset');
+  if (!(minHead > 0.8 * s0.reactor.joints[J.head][1])) failures.push(`the reactor did not stay standing (head down to ${minHead.toFixed(2)} m)`);
+  if (!(best < HAND_M)) failures.push(`closest hands ${best.toFixed(3)} m, want < ${HAND_M} m within ${HAND_WITHIN_S} s`);
+  return failures;
+}
+
 describe('closed loop: the planner drives the reactor', () => {
   let page, problems;
   before(async () => {
@@ -118,62 +183,15 @@ describe('closed loop: the planner drives the reactor', () => {
     assert.deepEqual(problems, []);
   });
 
-  test('"shake my hand": an emulated person (IWER headset) walks up and offers a hand; the reactor\'s hand meets it within 3 s and it stays standing', QUALITY, async () => {
-    await fresh(page, 'Shake my hand', 'home', TIME_SCALE);
-    await page.evaluate(() => window.humanx.enterXR());
-    await until(page, (s) => s.mode === 'emulated-xr' && s.actorSource === 'xr' && s.xrHead, null, { what: 'the XR session' });
-    // the headset's space: it starts at the actor's place, looking at the reactor along −Z
-    await page.evaluate(() => window.humanx.setHeadPose([0, 1.6, 0]));
-    const s0 = await until(page, (s) => s.xrHead && Math.abs(s.xrHead.pos[1] - 1.6) < 0.01, null, { what: 'the headset at its start' });
-    const origin = [s0.xrHead.pos[0], 0, s0.xrHead.pos[2]];
-    // the person walks up to the reactor, wherever the prompt has taken it (it may come towards them too),
-    // 5 cm per 0.1 s, and stops at the distance people shake hands at (pelvis to pelvis ≈ 0.6–0.7 m in the
-    // procedural handshakes; the head is over the pelvis)
-    const head = [0, 1.6, 0];
-    let toward = [0, -1];
-    const walk = [];
-    for (let i = 0; i < 40; i++) {
-      const sw = await state(page), r = sw.reactor.joints[J.pelvis];
-      walk.push(`${(sw.simTime - s0.simTime).toFixed(2)}:${sw.reactor.joints[J.head][1].toFixed(2)}/${r[1].toFixed(2)}/${sw.tracker.assistForce.toFixed(0)}/${sw.contacts.reactorActor}`);
-      const dx = r[0] - origin[0] - head[0], dz = r[2] - origin[2] - head[2], gap = Math.hypot(dx, dz);
-      toward = [dx / gap, dz / gap];
-      if (gap <= SHAKE_GAP_M) break;
-      const step = Math.min(0.05, gap - SHAKE_GAP_M);
-      head[0] += step * toward[0];
-      head[2] += step * toward[1];
-      await page.evaluate((p) => window.humanx.setHeadPose(p), head);
-      await sleep(100 / TIME_SCALE);
+  test('"shake my hand": an emulated person (IWER headset) walks up and offers a hand; the reactor\'s hand meets it within 3 s and it stays standing', async () => {
+    // The loop is stochastic (sampled plans, timed by a loaded 2-core machine): one retry from a fresh start.
+    // A model that answers, fails both only by bad luck (about 1 run in 30 failed); one that does not, fails both.
+    let failures = await shakeHands(page);
+    if (failures.length) {
+      console.log(`handshake, attempt 1 of 2 failed: ${failures.join('; ')}`);
+      failures = await shakeHands(page);
     }
-    // and hold the right controller out towards the reactor at handshake height, 0.35 m in front of the head
-    const hand = [head[0] + 0.35 * toward[0] - 0.05 * toward[1], 1.0, head[2] + 0.35 * toward[1] + 0.05 * toward[0]];
-    const t0 = await page.evaluate((hand) => {
-      window.humanx.setControllerPose('right', hand);
-      return window.humanx.state().simTime;
-    }, hand);
-    const tr = await trace(page, { seconds: HAND_WITHIN_S + 0.5 });
-    await page.evaluate(() => window.humanx.exitXR());
-    const offered = tr.filter((f) => f.t >= t0 && f.t <= t0 + HAND_WITHIN_S);
-    let best = Infinity, at = null;
-    for (const f of offered)
-      for (const rw of [J.left_wrist, J.right_wrist]) {
-        const d = dist(f.r[rw], f.a[J.right_wrist]);
-        if (d < best) [best, at] = [d, f.t - t0];
-      }
-    const last = offered.at(-1);
-    const start = Math.min(dist(offered[0].r[J.left_wrist], offered[0].a[J.right_wrist]), dist(offered[0].r[J.right_wrist], offered[0].a[J.right_wrist]));
-    const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
-    const planHead = Math.min(...tr.map((f) => f.planHead ?? Infinity));
-    const planHand = Math.min(...offered.map((f) => f.planHand ?? Infinity));
-    if (process.env.HUMANX_DEBUG) console.log(`walk-up (s: head/pelvis/assist N/contacts): ${walk.join(' ')}`);
-    if (process.env.HUMANX_DEBUG) console.log(tr.map((f) => `${(f.t - t0).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.r[J.pelvis][1].toFixed(2)}/${f.assist.toFixed(0)}/${f.touch}`).join(' '));
-    console.log(`handshake: actor pelvis ${s0.actor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.a[J.pelvis].map((v) => v.toFixed(2))}, reactor pelvis ${s0.reactor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.r[J.pelvis].map((v) => v.toFixed(2))}`);
-    console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (in the plans ${planHand.toFixed(3)} m; ${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
-    await page.screenshot({ path: join(ARTIFACTS, 'closed-loop-handshake.png') });
-    assert.ok(flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]) < WALKED_UP_M, `the emulated person's body did not walk up with the headset (pelvis to pelvis ${flat(offered[0].a[J.pelvis], offered[0].r[J.pelvis]).toFixed(2)} m)`);
-    assert.ok(last.a[J.right_wrist][1] > last.a[J.pelvis][1], 'the offered hand is held out above the pelvis');
-    assert.equal(tr.at(-1).resets, s0.resetCount, 'the reactor fell or was reset');
-    assert.ok(minHead > 0.8 * s0.reactor.joints[J.head][1], `the reactor did not stay standing (head down to ${minHead.toFixed(2)} m)`);
-    assert.ok(best < HAND_M, `closest hands ${best.toFixed(3)} m, want < ${HAND_M} m within ${HAND_WITHIN_S} s`);
+    assert.deepEqual(failures, []);
   });
 
   test('"wave back": while the actor waves, the reactor\'s wrist rises above its head', async () => {
