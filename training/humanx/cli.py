@@ -165,6 +165,12 @@ def cmd_answers(args: argparse.Namespace) -> None:
           f"(highest above head: median {np.median(w):+.3f} m, worst {w.min():+.3f} m)")
     print(f"  shake my hand: a reactor wrist within 0.25 m of the actor's right wrist in {int((h < 0.25).sum())}/{len(h)} "
           f"handshake clips (closest: median {np.median(h):.3f} m, worst {h.max():.3f} m)")
+    lift, slide = r["walk_lift_m"], r["walk_slide_mps"]
+    walked = ~np.isnan(lift)
+    for col, who in ((0, "planned"), (1, "recorded")):
+        if walked[:, col].any():
+            print(f"  walking up ({who} reactors, {int(walked[:, col].sum())} walk): ankles rise {np.nanmedian(lift[:, col]):.3f} m "
+                  f"(median; lowest {np.nanmin(lift[:, col]):.3f}), a planted ankle slides at {np.nanmedian(slide[:, col]):.2f} m/s")
 
 
 def cmd_bench_planner(args: argparse.Namespace) -> None:

@@ -13,7 +13,7 @@ from humanx.planner import representation as R
 from humanx.planner.diffusion import Diffusion
 from humanx.planner.export import IR_VERSION, export, parity_error, to_onnx_bytes
 from humanx.planner.model import Denoiser, ModelConfig
-from humanx.planner.react import Planner, react
+from humanx.planner.react import Planner, react, standing_reactor, walking_feet
 from humanx.planner.synthetic import synthetic_clips
 from humanx.planner.train import TrainConfig, Trainer, schedule_probability, train
 
@@ -321,3 +321,28 @@ def test_kind_weights_change_how_often_a_kind_is_drawn(clips, table):
     with pytest.raises(DataError, match="idle"):
         Windows(mixed, 60, table, {"idle": 2.0})
 
+
+
+def test_walking_feet_tells_a_stepping_walk_from_a_gliding_one():
+    """The figure `humanx answers` prints for the handshake's walk-up: a body carried along at 1 m/s with its
+    feet sliding on the floor against the same body whose ankles take turns, lifted 10 cm and planted."""
+    T, v = 60, 1.0
+    stand = standing_reactor(np.zeros((1, 22, 3), np.float32), 1, 0.0)[0]
+    glide = np.repeat(stand[None], T, 0).astype(np.float64)
+    glide[:, :, 2] += (v * np.arange(T) / 30)[:, None]
+    g = walking_feet(glide)
+    assert g["lift_m"] < 1e-6 and abs(g["slide_mps"] - v) < 1e-6
+    step = glide.copy()
+    half = 15  # frames per step: one ankle swings (lifted, moving at 2 v) while the other stays planted
+    for k, ankle in enumerate((JOINT_NAMES.index("left_ankle"), JOINT_NAMES.index("right_ankle"))):
+        for t in range(T):
+            n, phase = divmod(t, half)
+            swinging = n % 2 == k
+            # the ankle's ground position: planted at the end of its last swing, swept 2 v during its own
+            done = sum(1 for m in range(n) if m % 2 == k)
+            z = stand[ankle, 2] + 2 * v * half / 30 * (done + (phase / half if swinging else 0))
+            step[t, ankle, 2] = z
+            step[t, ankle, 1] = stand[ankle, 1] + (0.1 * np.sin(np.pi * phase / half) if swinging else 0.0)
+    s = walking_feet(step)
+    assert s["lift_m"] > 0.09 and s["slide_mps"] < 1e-6
+    assert walking_feet(np.repeat(stand[None], T, 0)) is None  # standing: not a walk

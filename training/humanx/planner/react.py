@@ -138,9 +138,10 @@ def answers(planner: Planner, clips: list[Clip], presets: list[dict], start: str
     starting from the clip's own first H frames (start "clip"), or standing still in the default pose as
     far from the actor as the clip's reactor, facing it (start "standing": the page's idle reactor, which
     has to begin the answer itself). -> {"wave": the highest either reactor wrist rose above its head (m,
-    > 0 passes), "handshake": the closest reactor wrist came to the actor's right wrist (m)}."""
+    > 0 passes), "handshake": the closest reactor wrist came to the actor's right wrist (m), "walk_lift_m" / "walk_slide_mps":
+    (clips, 2) walking_feet of the handshake reactors, planned and the clip's own}."""
     j = {n: JOINT_NAMES.index(n) for n in ("head", "left_wrist", "right_wrist")}
-    out = {}
+    out, walks = {}, []
     for kind in ("wave", "handshake"):
         preset = next((p for p in presets if p.get("kind") == kind), None)
         if preset is None:
@@ -154,8 +155,34 @@ def answers(planner: Planner, clips: list[Clip], presets: list[dict], start: str
             else:
                 hand = clip.positions[:, ACTOR, j["right_wrist"]]
                 values.append(np.linalg.norm(x[:, [j["left_wrist"], j["right_wrist"]]] - hand[:, None], axis=-1).min())
+                walks.append((walking_feet(x), walking_feet(clip.positions[:, REACTOR])))
         out[kind] = np.array(values)
+    # the handshake reactors walk up: their feet, planned and recorded (NaN where one does not walk)
+    for k in ("lift_m", "slide_mps"):
+        out[f"walk_{k}"] = np.array([[np.nan if w is None else w[k] for w in pair] for pair in walks]).reshape(-1, 2)
     return out
+
+
+WALKING_MPS = 0.3  # the pelvis walks: faster than this over the floor
+ON_FLOOR_M = 0.02  # an ankle within this of its standing height is on the floor
+
+
+def walking_feet(x: np.ndarray) -> dict[str, float] | None:
+    """How a motion's feet walk (x (T, 22, 3) Y-up world): over the frames in which the pelvis moves faster
+    than WALKING_MPS over the floor, "lift_m" is the highest either ankle rose above its standing height
+    (the 5th percentile of its height over the motion) and "slide_mps" the mean speed over the floor of an
+    ankle that is on the floor (within ON_FLOOR_M of that height). A walk that steps lifts its feet and
+    keeps the planted one still; a gliding one does neither. None when the pelvis never walks."""
+    speed = lambda p: np.linalg.norm(np.diff(p[..., [0, 2]], axis=0), axis=-1) * FPS  # noqa: E731
+    walking = speed(x[:, 0]) > WALKING_MPS
+    if not walking.any():
+        return None
+    ankles = x[:, [JOINT_NAMES.index("left_ankle"), JOINT_NAMES.index("right_ankle")]]
+    above = ankles[:, :, 1] - np.percentile(ankles[:, :, 1], 5, axis=0)
+    lift = above[1:][walking].max()
+    planted = (above[1:] < ON_FLOOR_M) & (above[:-1] < ON_FLOOR_M) & walking[:, None]
+    slide = speed(ankles)[planted].mean() if planted.any() else 0.0
+    return {"lift_m": float(lift), "slide_mps": float(slide)}
 
 
 def write_motion(path: Path, reactor: np.ndarray, prompt: str | None, source: str, actor_clip: int = 0) -> None:
