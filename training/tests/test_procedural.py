@@ -10,6 +10,7 @@ import pytest
 from humanx.body import make_skeleton
 from humanx.cli import main
 from humanx.data import load_clips
+from humanx.data.clip import FPS
 from humanx.data.procedural import KINDS, generate_clip, preset_prompts
 from humanx.data.procedural.dataset import SPLITS
 
@@ -278,3 +279,27 @@ def test_motion_has_no_pops(clips):
         for c in cs:
             assert np.abs(np.diff(c.angles, axis=0)).max() < 0.8, (k, c.meta["seed"])
             assert np.linalg.norm(np.diff(c.positions, axis=0), axis=-1).max() < 0.35, (k, c.meta["seed"])
+
+
+def test_walking_bodies_balance_on_the_stance_foot(clips):
+    """The pelvis path is one an inverted pendulum standing on the feet can follow: the centre of pressure it
+    implies, x − x''/ω² (horizontal, ω² = g / pelvis height), lies at the stance ankle while the other foot
+    swings. The former path (a smoothed mean of the feet) implied one 0.18 m from it (median), and a simulated
+    body tracking it fell sideways."""
+    dist = []
+    for k in ("walk_at", "walk_past", "handshake", "beckon", "hug"):
+        for c in clips[k]:
+            for p in range(2):
+                sk = make_skeleton(c.heights[p])
+                pos = c.positions[:, p]
+                ankles = sk.indices(["left_ankle", "right_ankle"])
+                pelvis = pos[:, 0][:, [0, 2]]
+                acc = (pelvis[2:] - 2 * pelvis[1:-1] + pelvis[:-2]) * FPS**2
+                cop = pelvis[1:-1] - acc / (9.81 / pos[:, 0, 1].mean())
+                up = (pos[1:-1, ankles, 1] > sk.rest[ankles[0], 1] + 0.01)
+                single = up.sum(1) == 1
+                stance = np.where(up[:, 0], ankles[1], ankles[0])
+                foot = pos[1:-1][np.arange(len(cop)), stance][:, [0, 2]]
+                dist.append(np.linalg.norm(cop - foot, axis=-1)[single])
+    d = np.concatenate(dist)
+    assert len(d) > 1000 and np.median(d) < 0.05, (len(d), np.median(d))

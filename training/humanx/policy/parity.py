@@ -35,10 +35,11 @@ from .spec import PolicySpec, load_spec, spec_to_json
 STEPS = 300  # control steps (10 s at 30 Hz), as issue 5 asks
 ACTION_NOISE = 0.3  # std of the noise on the tracking actions, policy units (x ACTION_SCALE rad)
 # Tolerances on |qpos_wasm - qpos_python| (root position m, root quaternion, hinge angles rad), per control step.
-# Measured on this fixture: <= 1.7e-13 over the first 60 steps, 3.2e-9 over all 300 (WASM 3.5.1 vs Python 3.5.0).
+# Measured on this fixture: <= 8.2e-14 over the first 60 steps, 1.9e-11 over all 300 (WASM 3.5.1 vs Python 3.5.0;
+# the previous fixture, a longer stumble: 1.7e-13 and 3.2e-9).
 # EARLY: rounding-level agreement while the push starts; a float32 somewhere on one side, or any modelling
 # difference, shows here at once (a 1e-9 rad change of one PD target moves qpos by 1.5e-10 in the first step).
-# ALL: 300x the measured worst. Real mismatches are far larger (measured in Python on this fixture): kp +0.1 %
+# ALL: 300x the worst measured on either fixture. Real mismatches are far larger (measured in Python on this fixture): kp +0.1 %
 # gives 6e-5 after one control step and 0.38 by step 30, friction -1 % 5e-4 / 0.09, timestep +0.1 % 7e-5 /
 # 0.015; the same 1e-9 rad change reaches 1e-2 by step 190 through the fall.
 TOLERANCE = {"early_steps": 60, "early": 1e-12, "all": 1e-6}

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import convolve1d, gaussian_filter1d
 
 from ...body import forward_kinematics, make_skeleton
 from ...body.anthropometry import DEFAULT_HEIGHT
@@ -25,6 +25,7 @@ from .ik import arm_ik, leg_ik
 LEFT, RIGHT = 0, 1
 SIDES = ("left", "right")
 UP = np.array([0.0, 1.0, 0.0])
+GRAVITY = 9.81  # m/s²
 
 
 def min_jerk(s: np.ndarray) -> np.ndarray:
@@ -282,9 +283,19 @@ class Person:
     def prepare(self) -> None:
         """Pelvis trajectory from the feet, pose offsets and walking arm swing."""
         T, sk = self.T, self.skel
-        w = 1.0 - 0.45 * self.lift
-        mid = (w[0, :, None] * self.feet[0] + w[1, :, None] * self.feet[1]) / (w[0] + w[1])[:, None]
-        mid = gaussian_filter1d(mid, 3.5, axis=0, mode="nearest")
+        # Over the ground the pelvis moves as the centre of mass of an inverted pendulum on the feet: the
+        # centre of pressure p is on the stance foot while the other swings (between the feet while both
+        # are down), and the pelvis is the bounded solution of x'' = ω²(x − p), i.e. p convolved with
+        # (ω/2)·exp(−ω|τ|). It shifts over the stance foot before the other lifts and sways from foot to
+        # foot; the former path (a smoothed mean of the feet) lifted a foot with the body 6–8 cm beside
+        # the one it stood on, and a simulated body following it fell sideways (docs/policy/README.md).
+        down = (self.lift == 0).astype(float)
+        down[:, down.sum(0) == 0] = 1.0
+        cop = (down[0, :, None] * self.feet[0] + down[1, :, None] * self.feet[1]) / down.sum(0)[:, None]
+        omega = math.sqrt(GRAVITY / self.stand_h)
+        tau = np.arange(-int(5 * FPS / omega), int(5 * FPS / omega) + 1) / FPS
+        kernel = np.exp(-omega * np.abs(tau))
+        mid = convolve1d(cop, kernel / kernel.sum(), axis=0, mode="nearest")
         yaws = np.unwrap(self.foot_yaw, axis=1)
         yaw = gaussian_filter1d(yaws[0] + 0.5 * wrap(yaws[1] - yaws[0]), 3.0, mode="nearest")
         yaw = yaw + self.pelvis_tilt[:, 2]
