@@ -4,7 +4,7 @@
 // driving the reactor's reference all along. Sampled every animation frame through
 // window.humanx; what it measured is printed on every run, pass or fail.
 //
-// Part of the quality gate (`npm run test:quality`, like the closed-loop reaction tests): the
+// The quality gate (`npm run test:quality`; the closed-loop reaction tests run in CI since session 10): the
 // shipped policy does not pass it yet (docs/policy/README.md), so `npm test` skips it.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
