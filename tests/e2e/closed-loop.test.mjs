@@ -131,19 +131,19 @@ async function shakeHands(page) {
   const tr = await trace(page, { seconds: HAND_WITHIN_S + 0.5 });
   await page.evaluate(() => window.humanx.exitXR());
   const offered = tr.filter((f) => f.t >= t0 && f.t <= t0 + HAND_WITHIN_S);
+  // the closer reactor wrist to the actor's offered (right) wrist
+  const hands = (f) => Math.min(dist(f.r[J.left_wrist], f.a[J.right_wrist]), dist(f.r[J.right_wrist], f.a[J.right_wrist]));
   let best = Infinity, at = null;
-  for (const f of offered)
-    for (const rw of [J.left_wrist, J.right_wrist]) {
-      const d = dist(f.r[rw], f.a[J.right_wrist]);
-      if (d < best) [best, at] = [d, f.t - t0];
-    }
+  for (const f of offered) {
+    const d = hands(f);
+    if (d < best) [best, at] = [d, f.t - t0];
+  }
   const last = offered.at(-1);
-  const start = Math.min(dist(offered[0].r[J.left_wrist], offered[0].a[J.right_wrist]), dist(offered[0].r[J.right_wrist], offered[0].a[J.right_wrist]));
+  const start = hands(offered[0]);
   const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
   const planHead = Math.min(...tr.map((f) => f.planHead ?? Infinity));
   const planHand = Math.min(...offered.map((f) => f.planHand ?? Infinity));
   if (process.env.HUMANX_DEBUG) console.log(`walk-up (s: head/pelvis/assist N/contacts): ${walk.join(' ')}`);
-  const hands = (f) => Math.min(dist(f.r[J.left_wrist], f.a[J.right_wrist]), dist(f.r[J.right_wrist], f.a[J.right_wrist]));
   if (process.env.HUMANX_DEBUG) console.log(`reach (s: head/pelvis/assist N/contacts/hands/plan's hands/pelvis gap/plans): ${tr.map((f) => `${(f.t - t0).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.r[J.pelvis][1].toFixed(2)}/${f.assist.toFixed(0)}/${f.touch}/${hands(f).toFixed(2)}/${f.planHand?.toFixed(2)}/${flat(f.a[J.pelvis], f.r[J.pelvis]).toFixed(2)}/${f.plans}`).join(' ')}`);
   console.log(`handshake: actor pelvis ${s0.actor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.a[J.pelvis].map((v) => v.toFixed(2))}, reactor pelvis ${s0.reactor.joints[J.pelvis].map((v) => v.toFixed(2))} → ${last.r[J.pelvis].map((v) => v.toFixed(2))}`);
   console.log(`handshake: closest reactor wrist to the offered hand ${best.toFixed(3)} m at +${at?.toFixed(2)} s (in the plans ${planHand.toFixed(3)} m; ${start.toFixed(3)} m when offered; pelvis distance then ${flat(last.a[0], last.r[0]).toFixed(2)} m, offered hand ${last.a[J.right_wrist].map((v) => v.toFixed(2))}); lowest reactor head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${s0.reactor.joints[J.head][1].toFixed(2)}); plans ${tr.at(-1).plans - tr[0].plans}, modes ${[...new Set(tr.map((f) => f.mode))]}; notices ${(await state(page)).notices.slice(-3)}`);
