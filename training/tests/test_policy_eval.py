@@ -21,7 +21,7 @@ from humanx.cli import MODELS_DIR, main
 from humanx.data.clip import ACTOR, Clip, save_clips
 from humanx.data.procedural import generate_clip
 from humanx.policy.evaluate import (
-    METHODS, OURS, PD, PHC, PolicyBudget, PolicyError, disable_actor_collisions, evaluate_policies, markdown_table,
+    METHODS, OURS, PD, PHC, TEACHER, PolicyBudget, PolicyError, disable_actor_collisions, evaluate_policies, markdown_table,
 )
 from humanx.policy.ppo import PPOConfig, smoke
 from humanx.policy.spec import load_spec
@@ -111,6 +111,15 @@ def test_root_assist_keeps_the_pd_tracker_standing_where_it_falls_without(archiv
     assert rows[0.0]["succ"]["mpjpe_mm"] is None  # no successful clip: no PHC-convention error
     # success on every clip: both conventions are the same clips, so the same numbers
     assert rows[1.0]["succ"] == rows[1.0]["all"]
+
+
+def test_the_teacher_row_balances_without_assist_where_the_pd_tracker_falls(archive):
+    res = evaluate_policies(archive, XML, {PD: None, TEACHER: None}, PolicyBudget(assist=0.0, iv_every=30), log=_quiet)
+    pd, teacher = res["rows"]
+    assert teacher["method"] == TEACHER and teacher["assist"] == 0.0
+    assert pd["metrics"]["success_rate"] == 0.0
+    assert teacher["metrics"]["success_rate"] == 1.0, teacher["per_clip"]
+    assert teacher["metrics"]["all"]["mpjpe_mm"] < pd["metrics"]["all"]["mpjpe_mm"]
 
 
 def test_a_zero_action_onnx_policy_gives_exactly_the_pd_rows_metrics(archive, zero_policy):

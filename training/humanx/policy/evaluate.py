@@ -8,7 +8,11 @@ as y_real (no capture noise, no mismatch: ŷ = y_real, so w = 0). Rows:
   around the reference's next joint angles), with the root assist at `assist`;
 - "PHC (no actor-aware terms)" and "Ours (actor-aware)": an exported
   policy.onnx each, run deterministically in onnxruntime (CPU, 1 thread) on the
-  training env's own observation (TrackingEnv.observe), without assist.
+  training env's own observation (TrackingEnv.observe), without assist;
+- "Balance teacher" (optional): teacher.BalanceTeacher, the controller the
+  policy is distilled from, without assist. It reads privileged state (contacts,
+  Jacobians), so it is not a row of the paper's table: it is the ceiling that
+  distillation starts from.
 
 As in the paper, reactor-actor collisions are switched off during the
 evaluation (the actor's kinematic geoms collide with nothing), otherwise the
@@ -57,7 +61,8 @@ from .reference import ReferenceSet, build_reference_set
 from .spec import PolicySpec, load_spec
 
 PD, PHC, OURS = "PD + assist", "PHC (no actor-aware terms)", "Ours (actor-aware)"
-METHODS = (PD, PHC, OURS)
+METHODS = (PD, PHC, OURS)  # the rows of the paper's Tab. 8
+TEACHER = "Balance teacher (privileged, distillation source)"  # optional, after them
 MAX_MEAN_ERROR = 0.5  # m: PHC's failure threshold on the mean joint position error
 ERRORS = ("mpjpe_mm", "acc_mm", "vel_mm")
 
@@ -80,6 +85,7 @@ class PolicyBudget:
 
 
 Act = Callable[[np.ndarray], np.ndarray]  # (N, obs_dim) float32 -> (N, nu) actions
+MakeAct = Callable[[TrackingEnv], Act]  # per batch of envs: the teacher reads the env's state, not the observation
 
 
 def policy_spec(xml: Path, onnx_path: Path) -> PolicySpec:
@@ -143,6 +149,13 @@ def zero_actions(spec: PolicySpec) -> Act:
     return lambda obs: np.zeros((len(obs), nu))
 
 
+def teacher_actions(env: TrackingEnv) -> Act:
+    from .teacher import BalanceTeacher
+
+    teacher = BalanceTeacher(env)
+    return lambda obs: teacher.actions()
+
+
 def disable_actor_collisions(model: mujoco.MjModel) -> int:
     """Make the actor's kinematic (mocap) geoms collide with nothing; returns how many geoms that is."""
     actor = model.body_mocapid[model.geom_bodyid] >= 0
@@ -154,10 +167,11 @@ def disable_actor_collisions(model: mujoco.MjModel) -> int:
 # --- rollouts ------------------------------------------------------------------------------
 
 
-def rollout(spec: PolicySpec, refs: ReferenceSet, act: Act, assist: float, envs: int,
-            actor_collisions: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
+def rollout(spec: PolicySpec, refs: ReferenceSet, act: Act | None, assist: float, envs: int,
+            actor_collisions: bool = False, make_act: MakeAct | None = None) -> tuple[list[np.ndarray], np.ndarray]:
     """Every clip of refs tracked from its first frame to its end -> joint positions (T_c, 22, 3) per clip (MuJoCo
-    world; frame 0 the start state) and whether MuJoCo reported an unstable step (bad qacc) in each."""
+    world; frame 0 the start state) and whether MuJoCo reported an unstable step (bad qacc) in each.
+    `act` maps observations to actions; `make_act` instead builds an Act for each batch's env."""
     order = np.argsort(refs.lengths, kind="stable")
     trajs: list[np.ndarray | None] = [None] * refs.clips
     unstable = np.zeros(refs.clips, bool)
@@ -168,12 +182,13 @@ def rollout(spec: PolicySpec, refs: ReferenceSet, act: Act, assist: float, envs:
         if not actor_collisions:
             disable_actor_collisions(env.model)
         env.start_at(batch)
+        step_act = make_act(env) if make_act is not None else act
         length = int(refs.lengths[batch].max())
         pos = np.empty((len(batch), length) + refs.pos.shape[1:])
         pos[:, 0] = np.stack([d.xpos[env.body_ids] for d in env.datas])
         obs = env.observe()
         for t in range(1, length):
-            obs = env.step(act(obs))[0]
+            obs = env.step(step_act(obs))[0]
             env.transitions.clear()  # AMP pairs: not needed here
             pos[:, t] = np.stack([d.xpos[env.body_ids] for d in env.datas])
         for k, c in enumerate(batch):
@@ -262,7 +277,7 @@ def shown(path) -> str:
 
 def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None], budget: PolicyBudget,
                       out_json: Path | None = None, log=print) -> dict:
-    """methods: row name -> ONNX path (None for the PD row); rows in METHODS order. -> the JSON result."""
+    """methods: row name -> ONNX path (None for the PD and teacher rows); rows in METHODS order. -> the JSON result."""
     t0 = time.perf_counter()
     all_clips = load_clips(test_path)
     clips = all_clips[: budget.clips] if budget.clips else all_clips
@@ -284,7 +299,7 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
                             np.arange(1, n, budget.iv_every), np.random.default_rng([budget.seed, c]), budget.iv_samples)
 
     rows = []
-    for name in METHODS:
+    for name in METHODS + (TEACHER,):
         if name not in methods:
             continue
         path = methods[name]
@@ -296,8 +311,11 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
             continue
         t1 = time.perf_counter()
         spec = base if path is None else policy_spec(xml, Path(path))
-        act = zero_actions(spec) if path is None else onnx_policy(Path(path), spec)
-        trajs, unstable = rollout(spec, refs, act, assist, budget.envs)
+        if name == TEACHER:
+            trajs, unstable = rollout(spec, refs, None, assist, budget.envs, make_act=teacher_actions)
+        else:
+            act = zero_actions(spec) if path is None else onnx_policy(Path(path), spec)
+            trajs, unstable = rollout(spec, refs, act, assist, budget.envs)
         per_clip = score(trajs, unstable, refs, clips, spec, env_cfg, budget, head)
         seconds = time.perf_counter() - t1
         rows.append({**row, "metrics": aggregate(per_clip), "seconds": round(seconds, 1), "per_clip": per_clip})
