@@ -13,13 +13,13 @@ import { readFileSync, writeFileSync, existsSync } from 'node:fs';
 import { cpus } from 'node:os';
 import { join } from 'node:path';
 import { ROOT, build, launch, open, serve } from '../tests/e2e/harness.mjs';
-import { firstReaction, pct, summarizePlanner, updatePlannerDocs } from './planner.mjs';
+import { firstReaction, summarizePlanner, updatePlannerDocs } from './planner.mjs';
+import { pct, r } from './stats.mjs';
 
 const LONG = process.argv.includes('--long');
 const SCENARIO_S = 60;
 const LONG_S = 600;
 
-const r = (x, d = 2) => Math.round(x * 10 ** d) / 10 ** d;
 const sleep = (ms) => new Promise((res) => setTimeout(res, ms));
 
 /** Main-thread totals since the page opened (CDP): ScriptDuration and TaskDuration, s. */

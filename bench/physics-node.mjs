@@ -5,31 +5,21 @@
 // crashed worker takes to be running again (PhysicsClient + worker thread).
 // Usage: node bench/physics-node.mjs [--seconds 10] [--no-restart]
 // Prints one JSON object. The page measures the same in Chromium via window.humanx.
-import { mkdirSync, readFileSync } from 'node:fs';
-import { dirname, join } from 'node:path';
-import { fileURLToPath, pathToFileURL } from 'node:url';
-import { build } from 'esbuild';
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import { ROOT as root, importCore } from './bundle.mjs';
+import { pct, r } from './stats.mjs';
 
-const root = join(dirname(fileURLToPath(import.meta.url)), '..');
 const args = process.argv.slice(2);
 const seconds = Number(args[args.indexOf('--seconds') + 1]) || 10;
 
-// Bundle the TypeScript core next to node_modules so its bare imports resolve.
-const outdir = join(root, 'node_modules/.cache/humanx-bench');
-mkdirSync(outdir, { recursive: true });
-const entry = `
+const core = await importCore(`
 export { Simulation } from './workers/physics/simulation.ts';
 export { parseSkeletonText } from './src/core/skeleton.ts';
 export { stateLayout, POSE } from './src/core/protocol.ts';
 export { PhysicsClient } from './src/physics/client.ts';
 export { nodeWorker, workerBundle } from './tests/integration/node-worker.ts';
-`;
-await build({
-  stdin: { contents: entry, resolveDir: root, loader: 'ts' },
-  bundle: true, format: 'esm', platform: 'node', target: 'node20', packages: 'external',
-  outfile: join(outdir, 'core.mjs'), logLevel: 'error',
-});
-const core = await import(pathToFileURL(join(outdir, 'core.mjs')).href);
+`, 'core');
 const mj = await (await import('mujoco')).default();
 
 const xmlFile = 'public/models/humanoid.xml';
@@ -37,11 +27,7 @@ const xml = readFileSync(join(root, xmlFile), 'utf8');
 const skeleton = core.parseSkeletonText(readFileSync(join(root, 'public/models/skeleton.json'), 'utf8'), 'public/models/skeleton.json');
 const L = core.stateLayout(skeleton.nBodies, skeleton.nJoints, skeleton.nHinges);
 
-const pct = (xs, p) => {
-  const s = [...xs].sort((a, b) => a - b);
-  return s[Math.min(s.length - 1, Math.floor(p * s.length))];
-};
-const round = (x) => Math.round(x * 1000) / 1000;
+const round = (x) => r(x, 3);
 
 function scenario(push) {
   const sim = core.Simulation.load(mj, xml, xmlFile, skeleton);
@@ -69,7 +55,7 @@ function scenario(push) {
   const mean = ms.reduce((a, b) => a + b, 0) / n;
   const out = {
     control_steps: n, substeps: sim.substeps,
-    ms_per_control_step: { p50: round(pct(ms, 0.5)), p95: round(pct(ms, 0.95)), mean: round(mean), max: round(Math.max(...ms)) },
+    ms_per_control_step: { p50: round(pct(ms, 50)), p95: round(pct(ms, 95)), mean: round(mean), max: round(Math.max(...ms)) },
     real_time_factor: round((n * sim.controlDt * 1000) / wall),
     mean_reactor_actor_contacts: round(contacts / n), resets,
   };

@@ -6,32 +6,21 @@
 // History: the bundled handshake clip's first 20 frames; prompted plans use the "Shake my hand" preset
 // (classifier-free guidance: each denoiser call is a batch of 2).
 // Usage: node bench/planner-node.mjs [--plans 30] [--threads 1]. Prints one JSON object.
-import { mkdirSync, readFileSync } from 'node:fs';
-import { dirname, join } from 'node:path';
-import { fileURLToPath, pathToFileURL } from 'node:url';
-import { build } from 'esbuild';
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import { ROOT as root, importCore } from './bundle.mjs';
+import { pct, r } from './stats.mjs';
 
-const root = join(dirname(fileURLToPath(import.meta.url)), '..');
 const args = process.argv.slice(2);
 const opt = (name, dflt) => (args.includes(name) ? Number(args[args.indexOf(name) + 1]) : dflt);
 const plans = opt('--plans', 30), threads = opt('--threads', 1);
 
-// Bundle the TypeScript core next to node_modules so its bare imports resolve.
-const outdir = join(root, 'node_modules/.cache/humanx-bench');
-mkdirSync(outdir, { recursive: true });
-await build({
-  stdin: {
-    contents: `
+const core = await importCore(`
 export { PlannerEngine } from './workers/planner/engine.ts';
 export { parseSidecarText } from './src/planner/sidecar.ts';
 export { parsePresets } from './src/planner/prompts.ts';
 export { parseSkeletonText } from './src/core/skeleton.ts';
-`, resolveDir: root, loader: 'ts',
-  },
-  bundle: true, format: 'esm', platform: 'node', target: 'node20', packages: 'external',
-  outfile: join(outdir, 'planner.mjs'), logLevel: 'error',
-});
-const core = await import(pathToFileURL(join(outdir, 'planner.mjs')).href);
+`, 'planner');
 
 const file = (f) => readFileSync(join(root, f));
 const sidecar = core.parseSidecarText(file('public/models/planner.json').toString(), 'public/models/planner.json');
@@ -44,8 +33,6 @@ const engine = await core.PlannerEngine.create({
 const clip = JSON.parse(file('public/clips/handshake.json'));
 const history = Float32Array.from(clip.positions.slice(0, sidecar.history).flat(3));
 
-const pct = (xs, p) => [...xs].sort((a, b) => a - b)[Math.min(xs.length - 1, Math.floor(p * xs.length))];
-const r = (x) => Math.round(x * 100) / 100;
 async function run(steps, text) {
   for (let i = 0; i < 3; i++) await engine.plan({ history, text, steps, seed: i }); // JIT warm-up
   const ms = { total: [], sample: [], ik: [] };
@@ -53,7 +40,7 @@ async function run(steps, text) {
     const p = await engine.plan({ history, text, steps, seed: 100 + i });
     for (const k in ms) ms[k].push(p.ms[k]);
   }
-  return Object.fromEntries(Object.entries(ms).map(([k, v]) => [k, { p50: r(pct(v, 0.5)), p95: r(pct(v, 0.95)) }]));
+  return Object.fromEntries(Object.entries(ms).map(([k, v]) => [k, { p50: r(pct(v, 50)), p95: r(pct(v, 95)) }]));
 }
 
 const result = {

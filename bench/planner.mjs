@@ -5,13 +5,8 @@ import { readFileSync, writeFileSync, existsSync } from 'node:fs';
 import { join } from 'node:path';
 import { gzipSync } from 'node:zlib';
 import { ROOT } from '../tests/e2e/harness.mjs';
+import { pct, r } from './stats.mjs';
 
-export const pct = (a, p) => {
-  if (!a.length) return NaN;
-  const s = [...a].sort((x, y) => x - y);
-  return s[Math.min(s.length - 1, Math.floor((p / 100) * s.length))];
-};
-const r = (x, d = 2) => Math.round(x * 10 ** d) / 10 ** d;
 const MB = (b) => r(b / 2 ** 20, 2);
 
 /**
