@@ -229,30 +229,30 @@
     </body>
   </worldbody>
   <actuator>
-    <position name="left_hip_x" joint="left_hip_x" kp="500" ctrlrange="-2.18166 0.523599" forcerange="-300 300"/>
-    <position name="left_hip_y" joint="left_hip_y" kp="500" ctrlrange="-0.785398 0.785398" forcerange="-300 300"/>
-    <position name="left_hip_z" joint="left_hip_z" kp="500" ctrlrange="-0.523599 1.0472" forcerange="-300 300"/>
-    <position name="right_hip_x" joint="right_hip_x" kp="500" ctrlrange="-2.18166 0.523599" forcerange="-300 300"/>
-    <position name="right_hip_y" joint="right_hip_y" kp="500" ctrlrange="-0.785398 0.785398" forcerange="-300 300"/>
-    <position name="right_hip_z" joint="right_hip_z" kp="500" ctrlrange="-1.0472 0.523599" forcerange="-300 300"/>
+    <position name="left_hip_x" joint="left_hip_x" kp="1000" ctrlrange="-2.18166 0.523599" forcerange="-300 300"/>
+    <position name="left_hip_y" joint="left_hip_y" kp="1000" ctrlrange="-0.785398 0.785398" forcerange="-300 300"/>
+    <position name="left_hip_z" joint="left_hip_z" kp="1000" ctrlrange="-0.523599 1.0472" forcerange="-300 300"/>
+    <position name="right_hip_x" joint="right_hip_x" kp="1000" ctrlrange="-2.18166 0.523599" forcerange="-300 300"/>
+    <position name="right_hip_y" joint="right_hip_y" kp="1000" ctrlrange="-0.785398 0.785398" forcerange="-300 300"/>
+    <position name="right_hip_z" joint="right_hip_z" kp="1000" ctrlrange="-1.0472 0.523599" forcerange="-300 300"/>
     <position name="spine1_x" joint="spine1_x" kp="800" ctrlrange="-0.436332 0.698132" forcerange="-300 300"/>
     <position name="spine1_y" joint="spine1_y" kp="800" ctrlrange="-0.523599 0.523599" forcerange="-300 300"/>
     <position name="spine1_z" joint="spine1_z" kp="800" ctrlrange="-0.436332 0.436332" forcerange="-300 300"/>
-    <position name="left_knee_x" joint="left_knee_x" kp="500" ctrlrange="0 2.61799" forcerange="-300 300"/>
-    <position name="left_knee_y" joint="left_knee_y" kp="500" ctrlrange="-0.174533 0.174533" forcerange="-300 300"/>
-    <position name="left_knee_z" joint="left_knee_z" kp="500" ctrlrange="-0.174533 0.174533" forcerange="-300 300"/>
-    <position name="right_knee_x" joint="right_knee_x" kp="500" ctrlrange="0 2.61799" forcerange="-300 300"/>
-    <position name="right_knee_y" joint="right_knee_y" kp="500" ctrlrange="-0.174533 0.174533" forcerange="-300 300"/>
-    <position name="right_knee_z" joint="right_knee_z" kp="500" ctrlrange="-0.174533 0.174533" forcerange="-300 300"/>
+    <position name="left_knee_x" joint="left_knee_x" kp="1000" ctrlrange="0 2.61799" forcerange="-300 300"/>
+    <position name="left_knee_y" joint="left_knee_y" kp="1000" ctrlrange="-0.174533 0.174533" forcerange="-300 300"/>
+    <position name="left_knee_z" joint="left_knee_z" kp="1000" ctrlrange="-0.174533 0.174533" forcerange="-300 300"/>
+    <position name="right_knee_x" joint="right_knee_x" kp="1000" ctrlrange="0 2.61799" forcerange="-300 300"/>
+    <position name="right_knee_y" joint="right_knee_y" kp="1000" ctrlrange="-0.174533 0.174533" forcerange="-300 300"/>
+    <position name="right_knee_z" joint="right_knee_z" kp="1000" ctrlrange="-0.174533 0.174533" forcerange="-300 300"/>
     <position name="spine2_x" joint="spine2_x" kp="800" ctrlrange="-0.436332 0.698132" forcerange="-300 300"/>
     <position name="spine2_y" joint="spine2_y" kp="800" ctrlrange="-0.523599 0.523599" forcerange="-300 300"/>
     <position name="spine2_z" joint="spine2_z" kp="800" ctrlrange="-0.436332 0.436332" forcerange="-300 300"/>
-    <position name="left_ankle_x" joint="left_ankle_x" kp="300" ctrlrange="-0.436332 0.872665" forcerange="-150 150"/>
-    <position name="left_ankle_y" joint="left_ankle_y" kp="300" ctrlrange="-0.523599 0.523599" forcerange="-150 150"/>
-    <position name="left_ankle_z" joint="left_ankle_z" kp="300" ctrlrange="-0.523599 0.523599" forcerange="-150 150"/>
-    <position name="right_ankle_x" joint="right_ankle_x" kp="300" ctrlrange="-0.436332 0.872665" forcerange="-150 150"/>
-    <position name="right_ankle_y" joint="right_ankle_y" kp="300" ctrlrange="-0.523599 0.523599" forcerange="-150 150"/>
-    <position name="right_ankle_z" joint="right_ankle_z" kp="300" ctrlrange="-0.523599 0.523599" forcerange="-150 150"/>
+    <position name="left_ankle_x" joint="left_ankle_x" kp="600" ctrlrange="-0.436332 0.872665" forcerange="-150 150"/>
+    <position name="left_ankle_y" joint="left_ankle_y" kp="600" ctrlrange="-0.523599 0.523599" forcerange="-150 150"/>
+    <position name="left_ankle_z" joint="left_ankle_z" kp="600" ctrlrange="-0.523599 0.523599" forcerange="-150 150"/>
+    <position name="right_ankle_x" joint="right_ankle_x" kp="600" ctrlrange="-0.436332 0.872665" forcerange="-150 150"/>
+    <position name="right_ankle_y" joint="right_ankle_y" kp="600" ctrlrange="-0.523599 0.523599" forcerange="-150 150"/>
+    <position name="right_ankle_z" joint="right_ankle_z" kp="600" ctrlrange="-0.523599 0.523599" forcerange="-150 150"/>
     <position name="spine3_x" joint="spine3_x" kp="600" ctrlrange="-0.436332 0.698132" forcerange="-250 250"/>
     <position name="spine3_y" joint="spine3_y" kp="600" ctrlrange="-0.523599 0.523599" forcerange="-250 250"/>
     <position name="spine3_z" joint="spine3_z" kp="600" ctrlrange="-0.436332 0.436332" forcerange="-250 250"/>

@@ -25,7 +25,7 @@ const maxDiff = (a: ArrayLike<number>, b: ArrayLike<number>) => {
 let sim: Simulation, spec: PolicySpec, policy: Policy;
 beforeAll(async () => {
   sim = await newSimulation();
-  spec = parsePolicySpec(sidecarJson, 'policy.json', skeleton, sim.actuatorNames(), skeleton.fps);
+  spec = parsePolicySpec(sidecarJson, 'policy.json', skeleton, sim.actuators(), skeleton.fps);
   policy = await Policy.load(model, 'policy.onnx', spec);
   sim.attachPolicy(spec);
 });
@@ -87,8 +87,19 @@ describe('policy observation and actions = training', () => {
   test('a policy for another body is refused, naming the file', () => {
     const other = structuredClone(sidecarJson);
     other.action.actuators = other.action.actuators.slice(1);
-    expect(() => parsePolicySpec(other, 'models/policy.json', skeleton, sim.actuatorNames(), skeleton.fps)).toThrow(PolicyError);
-    expect(() => parsePolicySpec({ ...sidecarJson, control_hz: 60 }, 'p.json', skeleton, sim.actuatorNames(), skeleton.fps)).toThrow(/60 Hz/);
+    expect(() => parsePolicySpec(other, 'models/policy.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(PolicyError);
+    expect(() => parsePolicySpec({ ...sidecarJson, control_hz: 60 }, 'p.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(/60 Hz/);
+  });
+
+  test('a policy trained under other PD gains or ctrl ranges is refused, naming the actuator', () => {
+    const softer = structuredClone(sidecarJson);
+    softer.action.kp[3] /= 2;
+    const name = sidecarJson.action.actuators[3];
+    expect(() => parsePolicySpec(softer, 'p.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(new RegExp(`kp of ${name}`));
+    const narrower = structuredClone(sidecarJson);
+    narrower.action.ctrl_range[5][1] -= 0.1;
+    expect(() => parsePolicySpec(narrower, 'p.json', skeleton, sim.actuators(), skeleton.fps))
+      .toThrow(new RegExp(`ctrl_range of ${sidecarJson.action.actuators[5]}`));
   });
 
   test('garbage instead of policy.onnx is a PolicyError', async () => {

@@ -27,7 +27,7 @@ describe('Simulation (MuJoCo WASM)', () => {
     sim.delete();
   });
 
-  test('with root assist the reactor stands for 10 s on the idle reference; without, it falls', async () => {
+  test('with root assist the reactor stands for 10 s on the idle reference, and without', async () => {
     const sim = await newSimulation();
     let minHead = Infinity, maxForce = 0, maxTorque = 0;
     for (let i = 0; i < steps(10); i++) {
@@ -46,15 +46,20 @@ describe('Simulation (MuJoCo WASM)', () => {
     expect(sim.simTime).toBeCloseTo(10, 6);
     sim.delete();
 
+    // the legs' PD gains carry standing (they fell within 10 s before the gains doubled); a push does not (next test)
     const free = await newSimulation();
     free.setSettings({ assist: 0 });
-    for (let i = 0; i < steps(10); i++) free.step();
+    let freeHead = Infinity;
+    for (let i = 0; i < steps(10); i++) {
+      expect(free.step().reset).toBeUndefined();
+      freeHead = Math.min(freeHead, free.reactorBodyPosition(HEAD)[1]);
+    }
     expect(free.assistForce).toBe(0);
-    expect(free.reactorBodyPosition(HEAD)[1]).toBeLessThan(1.0);
+    expect(freeHead).toBeGreaterThan((1.3 / 1.7) * s.height);
     free.delete();
   });
 
-  test('the actor walking into the reactor makes contact and pushes it back; the assist stays within its cap', async () => {
+  test('the actor walking into the reactor makes contact and pushes it back; the assist stays within its cap and keeps it up', async () => {
     const sim = await newSimulation();
     sim.setSettings({ assistMaxForce: 300 });
     for (let i = 0; i < steps(1); i++) sim.step();
@@ -64,15 +69,20 @@ describe('Simulation (MuJoCo WASM)', () => {
     const gap = actor0[2] - p0[2]; // actor pelvis in front of the reactor (+Z)
     expect(gap).toBeGreaterThan(1);
     const pose = actor0.slice();
-    let contacts = 0, maxForce = 0;
-    for (let i = 0; i < steps(3); i++) {
+    const walkIn = (i: number) => {
       const dz = Math.min(1, i / steps(1.5)) * (gap - 0.1);
       for (let b = 0; b < s.nBodies; b++) pose[POSE * b + 2] = actor0[POSE * b + 2] - dz;
-      sim.setActor(pose);
+      return pose;
+    };
+    let contacts = 0, maxForce = 0, minHead = Infinity;
+    for (let i = 0; i < steps(3); i++) {
+      sim.setActor(walkIn(i));
       expect(sim.step().reset).toBeUndefined();
       contacts = Math.max(contacts, sim.contactsReactorActor);
       maxForce = Math.max(maxForce, sim.assistForce);
+      minHead = Math.min(minHead, sim.reactorBodyPosition(HEAD)[1]);
     }
+    expect(minHead).toBeGreaterThan((1.3 / 1.7) * s.height);
     const p1 = sim.reactorBodyPosition(0);
     expect(contacts).toBeGreaterThan(0);
     expect(p0[2] - p1[2]).toBeGreaterThan(0.05); // pushed backward (−Z), more than a few cm
@@ -82,6 +92,19 @@ describe('Simulation (MuJoCo WASM)', () => {
     expect(after[L.actorBodies + 2]).toBeCloseTo(pose[2], 9);
     expect(after[L.actorJoints + 2]).toBeCloseTo(pose[2], 9);
     sim.delete();
+
+    // without assist the same walk-in knocks the reactor down (head 0.1 m: measured 2026-12-18)
+    const free = await newSimulation();
+    free.setSettings({ assist: 0 });
+    let head = Infinity;
+    for (let i = 0; i < steps(1); i++) free.step();
+    for (let i = 0; i < steps(6); i++) {
+      free.setActor(walkIn(i));
+      free.step();
+      head = Math.min(head, free.reactorBodyPosition(HEAD)[1]);
+    }
+    expect(head).toBeLessThan(1.0);
+    free.delete();
   });
 
   test('tracks a queued reference (arm up), then returns to the idle reference', async () => {

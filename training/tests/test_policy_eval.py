@@ -1,7 +1,8 @@
 """`humanx eval-policy` (Tab. 8): rows, the PD/assist property, the policy path against the PD path, IV, errors.
 
 Three test clips cut to 90 frames (the plain PD tracker without assist loses the
-body by frame ~50-80 on every clip, with assist it holds standing clips), a tiny
+body on `point` at frame 69 and holds `talk` and `idle`, which it lost too before
+the legs' gains doubled; with assist it holds all three), a tiny
 policy exported by a 1-iteration PPO run, and a hand-built ONNX that always
 answers zero actions. About 20 CPU seconds.
 """
@@ -106,18 +107,18 @@ def test_root_assist_keeps_the_pd_tracker_standing_where_it_falls_without(archiv
         res = evaluate_policies(archive, XML, {PD: None}, PolicyBudget(assist=assist, iv_every=30), log=_quiet)
         rows[assist] = res["rows"][0]["metrics"]
     assert rows[1.0]["success_rate"] == 1.0, rows[1.0]
-    assert rows[0.0]["success_rate"] == 0.0, rows[0.0]  # the plain PD tracker cannot balance
+    assert rows[0.0]["success_rate"] < 1.0, rows[0.0]  # the plain PD tracker does not balance every clip
     assert rows[1.0]["all"]["mpjpe_mm"] < rows[0.0]["all"]["mpjpe_mm"]
-    assert rows[0.0]["succ"]["mpjpe_mm"] is None  # no successful clip: no PHC-convention error
     # success on every clip: both conventions are the same clips, so the same numbers
     assert rows[1.0]["succ"] == rows[1.0]["all"]
+    assert rows[0.0]["succ"]["mpjpe_mm"] < rows[0.0]["all"]["mpjpe_mm"]  # the fall only counts in "all"
 
 
 def test_the_teacher_row_balances_without_assist_where_the_pd_tracker_falls(archive):
     res = evaluate_policies(archive, XML, {PD: None, TEACHER: None}, PolicyBudget(assist=0.0, iv_every=30), log=_quiet)
     pd, teacher = res["rows"]
     assert teacher["method"] == TEACHER and teacher["assist"] == 0.0
-    assert pd["metrics"]["success_rate"] == 0.0
+    assert pd["metrics"]["success_rate"] < 1.0
     assert teacher["metrics"]["success_rate"] == 1.0, teacher["per_clip"]
     assert teacher["metrics"]["all"]["mpjpe_mm"] < pd["metrics"]["all"]["mpjpe_mm"]
 
@@ -187,3 +188,16 @@ def test_malformed_policy_is_an_error_and_the_cli_writes_the_doc_section(archive
     assert "humanx eval-policy --test" in text and "--clips 1" in text and "collisions are disabled" in text
     assert text.count("not available (no") == 2 and "| PD + assist | 1 |" in text
     assert json.loads((tmp_path / "e.json").read_text())["meta"]["test_clips"] == 1
+
+
+def test_a_policy_exported_for_other_pd_gains_or_ctrl_ranges_is_refused(archive, tiny_policy, tmp_path):
+    sidecar = json.loads(tiny_policy.with_suffix(".json").read_text())
+    for field, change in (("kp", lambda v: [k / 2 for k in v]), ("ctrl_range", lambda v: [[lo, hi - 0.1] for lo, hi in v])):
+        other = tmp_path / field / "policy.onnx"
+        other.parent.mkdir()
+        other.write_bytes(tiny_policy.read_bytes())
+        bad = json.loads(json.dumps(sidecar))
+        bad["action"][field] = change(bad["action"][field])
+        other.with_suffix(".json").write_text(json.dumps(bad))
+        with pytest.raises(PolicyError, match="PD gains" if field == "kp" else "ctrl ranges"):
+            evaluate_policies(archive, XML, {OURS: other}, PolicyBudget(), log=_quiet)

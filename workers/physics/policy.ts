@@ -11,6 +11,7 @@
 import * as ort from 'onnxruntime-web';
 import { FileError } from '../../src/core/errors';
 import type { Skeleton } from '../../src/core/skeleton';
+import type { Actuators } from './simulation';
 
 /** policy.onnx / policy.json that cannot drive this model. */
 export class PolicyError extends FileError {
@@ -46,9 +47,10 @@ const LAYOUT = ['root_height', 'body_pos', 'body_rot', 'body_vel', 'body_angvel'
 
 /**
  * Reads policy.json and checks it against the skeleton and the compiled model's
- * actuator names (MuJoCo order): a policy trained on another body is refused here.
+ * actuators (names in MuJoCo order, kp, ctrl ranges): a policy trained on another
+ * body, or on the same body with other PD gains, is refused here.
  */
-export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton, actuatorNames: string[], controlHz: number): PolicySpec {
+export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton, actuators: Actuators, controlHz: number): PolicySpec {
   const fail = (why: string): never => {
     throw new PolicyError(file, why);
   };
@@ -57,13 +59,22 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
   if (j.control_hz !== controlHz) fail(`control rate ${j.control_hz} Hz, the model runs ${controlHz} Hz`);
   const a = j.action, o = j.observation;
   const names = a.actuators as unknown[];
-  if (!Array.isArray(names) || names.length !== actuatorNames.length || names.some((n, i) => n !== actuatorNames[i]))
-    fail(`actuators do not match the model's ${actuatorNames.length} actuators (trained on another humanoid.xml?)`);
+  const model = actuators.names;
+  if (!Array.isArray(names) || names.length !== model.length || names.some((n, i) => n !== model[i]))
+    fail(`actuators do not match the model's ${model.length} actuators (trained on another humanoid.xml?)`);
+  // The same actions mean other torques under other gains: a policy trained before a gain change must not run.
+  const near = (x: unknown, y: number) => typeof x === 'number' && Math.abs(x - y) <= 1e-6 * Math.max(1, Math.abs(y));
+  const kp: unknown[] = Array.isArray(a.kp) ? a.kp : [];
+  const gain = model.findIndex((_, i) => !near(kp[i], actuators.kp[i]));
+  if (gain >= 0)
+    fail(`PD gain kp of ${model[gain]} is ${kp[gain] ?? 'missing'} here and ${actuators.kp[gain]} in the model (trained for another humanoid.xml: retrain the policy)`);
   if (!Array.isArray(o.joints) || o.joints.join() !== skeleton.jointNames.join()) fail('joints differ from skeleton.json');
   const key = (o.actor_key_joints as string[]).map((n) => skeleton.jointNames.indexOf(n));
   if (key.some((k) => k < 0)) fail('a key joint is not in skeleton.json');
   const range = a.ctrl_range as number[][];
   if (!Array.isArray(range) || range.length !== names.length) fail('ctrl_range does not have one row per actuator');
+  const bad = range.findIndex((r, i) => !Array.isArray(r) || !near(r[0], actuators.ctrlRange[i][0]) || !near(r[1], actuators.ctrlRange[i][1]));
+  if (bad >= 0) fail(`ctrl_range of ${model[bad]} differs from the model's (trained for another humanoid.xml)`);
   const layout = (o.layout as { name: string; shape: number[]; start: number; stop: number }[]) ?? [];
   if (layout.map((l) => l.name).join() !== LAYOUT.join()) fail(`observation layout is not ${LAYOUT.join(', ')}`);
   const spec: PolicySpec = {

@@ -54,6 +54,12 @@ export interface StepResult {
 
 type Vec3 = [number, number, number];
 
+export interface Actuators {
+  names: string[];
+  kp: number[];
+  ctrlRange: number[][];
+}
+
 export class Simulation {
   readonly timestep: number;
   readonly substeps: number;
@@ -549,9 +555,14 @@ export class Simulation {
     this.lastGround[2] = this.heading();
   }
 
-  /** MuJoCo's actuator names in actuator order (what policy.json must list). */
-  actuatorNames(): string[] {
-    return Array.from({ length: this.model.nu }, (_, a) => this.mj.mj_id2name(this.model, this.mj.mjtObj.mjOBJ_ACTUATOR.value, a));
+  /** The compiled model's actuators in MuJoCo order: names, position gains kp, ctrl ranges (what policy.json must match). */
+  actuators(): Actuators {
+    const nu = this.model.nu, gain = this.model.actuator_gainprm as Float64Array, range = this.model.actuator_ctrlrange as Float64Array;
+    return {
+      names: Array.from({ length: nu }, (_, a) => this.mj.mj_id2name(this.model, this.mj.mjtObj.mjOBJ_ACTUATOR.value, a)),
+      kp: Array.from({ length: nu }, (_, a) => gain[a * 10]), // mjNGAIN = 10 per actuator, kp first
+      ctrlRange: Array.from({ length: nu }, (_, a) => [range[2 * a], range[2 * a + 1]]),
+    };
   }
 
   /** MuJoCo qpos address of each skeleton hinge (skeleton dof order). */

@@ -110,7 +110,7 @@ async function tick(): Promise<void> {
 /** Loads and attaches the policy; a policy that cannot be used is reported and the reactor is PD-tracked. */
 async function loadPolicy(files: NonNullable<Extract<ToWorker, { type: 'init' }>['policy']>, s: Simulation): Promise<void> {
   try {
-    const spec = parsePolicySpec(files.sidecar, files.sidecarFile, s.skeleton, s.actuatorNames(), s.skeleton.fps);
+    const spec = parsePolicySpec(files.sidecar, files.sidecarFile, s.skeleton, s.actuators(), s.skeleton.fps);
     const early = preloaded && (await preloaded);
     const p = early instanceof Policy ? early.withSpec(spec) : await Policy.load(files.model, files.modelFile, spec);
     s.attachPolicy(spec);

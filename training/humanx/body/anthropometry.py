@@ -164,8 +164,12 @@ def limits_rad(joint: str) -> list[tuple[float, float]]:
 
 # --- PD gains: stiffness kp (N m / rad) and damping kd (N m s / rad) at 1.70 m,
 # and the torque limit (N m). Scaled by mass and lever (H^3 relative) elsewhere.
+# The leg stiffnesses were 500 / 500 / 300 until 2026-12-18: under the body's weight a
+# stance knee then sat ~0.3 rad (160 N m / 500) more bent than its target, and the PD
+# tracker with root assist stayed up in 80.2 % of the test reactions; doubled, 99.2 %
+# (the balance teacher without assist: 54.0 % -> 58.7 %; x3 and x4 gave no more).
 _GAINS_LEFT = {
-    "left_hip": (500, 50, 300), "left_knee": (500, 50, 300), "left_ankle": (300, 30, 150),
+    "left_hip": (1000, 50, 300), "left_knee": (1000, 50, 300), "left_ankle": (600, 30, 150),
     "left_foot": (100, 10, 40), "spine1": (800, 80, 300), "spine2": (800, 80, 300),
     "spine3": (600, 60, 250), "neck": (200, 20, 80), "head": (100, 10, 40),
     "left_collar": (300, 30, 100), "left_shoulder": (300, 30, 120),

@@ -100,11 +100,17 @@ def policy_spec(xml: Path, onnx_path: Path) -> PolicySpec:
         spec = load_spec(xml, action_scale=float(act["scale"]), ref_frames=int(obs["ref_frames"]),
                          actor_window=int(obs["actor_window"]))
         size, actuators = int(obs["size"]), list(act["actuators"])
+        kp, ctrl_range = np.asarray(act["kp"], float), np.asarray(act["ctrl_range"], float)
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
         raise PolicyError(f"{sidecar}: not a policy sidecar ({type(e).__name__}: {e})") from None
     if size != spec.obs_dim or actuators != list(spec.actuator_names):
         raise PolicyError(f"{sidecar}: observation size {size} / {len(actuators)} actuators do not match "
                           f"{xml.name} ({spec.obs_dim} / {len(spec.actuator_names)})")
+    # the same actions are other torques under other gains (the page refuses such a policy too)
+    if kp.shape != spec.kp.shape or not np.allclose(kp, spec.kp, rtol=1e-6):
+        raise PolicyError(f"{sidecar}: trained under other PD gains than {xml.name}'s (retrain the policy)")
+    if ctrl_range.shape != spec.ctrl_range.shape or not np.allclose(ctrl_range, spec.ctrl_range, rtol=1e-6):
+        raise PolicyError(f"{sidecar}: trained with other ctrl ranges than {xml.name}'s (retrain the policy)")
     return spec
 
 

@@ -284,6 +284,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         trainer.vec.refresh()
         save_checkpoint(ckpt, trainer, schedule, cfg)
         export_policy(trainer.runner, spec, out / "distilled", {"task": "distilled from the balance teacher, before PPO",
+                                                                "iterations": 0, "final_assist": 0.0,
                                                                 "distill": rows[-1], "config": asdict(cfg)})
 
     runner = trainer.runner
