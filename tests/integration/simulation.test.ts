@@ -11,6 +11,8 @@ import { XML_FILE, mujoco, newSimulation, skeleton as s, xml } from './mujoco';
 const L = stateLayout(s.nBodies, s.nJoints, s.nHinges);
 const J = (name: string) => s.jointNames.indexOf(name);
 const HEAD = J('head');
+/** m: a head above this is standing (1.3 m of a 1.7 m body) */
+const UPRIGHT = (1.3 / 1.7) * s.height;
 const steps = (seconds: number) => Math.round(seconds * s.fps);
 
 function snapshot(sim: Simulation): Float64Array {
@@ -39,7 +41,7 @@ describe('Simulation (MuJoCo WASM)', () => {
     console.log(`standing: assist up to ${maxForce.toFixed(1)} N, ${maxTorque.toFixed(1)} N·m after the first second`);
     // a body standing still needs little help: a damper on the light pelvis's own velocity chattered at the 250 N·m cap
     expect(maxTorque).toBeLessThan(0.1 * sim.settings.assistMaxTorque);
-    expect(minHead).toBeGreaterThan((1.3 / 1.7) * s.height);
+    expect(minHead).toBeGreaterThan(UPRIGHT);
     expect(sim.contactsReactorFloor).toBeGreaterThan(0);
     expect(sim.contactsReactorActor).toBe(0); // the actor starts 1.5 m away
     expect(maxForce).toBeLessThanOrEqual(sim.settings.assistMaxForce);
@@ -55,7 +57,7 @@ describe('Simulation (MuJoCo WASM)', () => {
       freeHead = Math.min(freeHead, free.reactorBodyPosition(HEAD)[1]);
     }
     expect(free.assistForce).toBe(0);
-    expect(freeHead).toBeGreaterThan((1.3 / 1.7) * s.height);
+    expect(freeHead).toBeGreaterThan(UPRIGHT);
     free.delete();
   });
 
@@ -82,7 +84,7 @@ describe('Simulation (MuJoCo WASM)', () => {
       maxForce = Math.max(maxForce, sim.assistForce);
       minHead = Math.min(minHead, sim.reactorBodyPosition(HEAD)[1]);
     }
-    expect(minHead).toBeGreaterThan((1.3 / 1.7) * s.height);
+    expect(minHead).toBeGreaterThan(UPRIGHT);
     const p1 = sim.reactorBodyPosition(0);
     expect(contacts).toBeGreaterThan(0);
     expect(p0[2] - p1[2]).toBeGreaterThan(0.05); // pushed backward (−Z), more than a few cm

@@ -173,11 +173,11 @@ def disable_actor_collisions(model: mujoco.MjModel) -> int:
 # --- rollouts ------------------------------------------------------------------------------
 
 
-def rollout(spec: PolicySpec, refs: ReferenceSet, act: Act | None, assist: float, envs: int,
-            actor_collisions: bool = False, make_act: MakeAct | None = None) -> tuple[list[np.ndarray], np.ndarray]:
+def rollout(spec: PolicySpec, refs: ReferenceSet, make_act: MakeAct, assist: float, envs: int,
+            actor_collisions: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
     """Every clip of refs tracked from its first frame to its end -> joint positions (T_c, 22, 3) per clip (MuJoCo
     world; frame 0 the start state) and whether MuJoCo reported an unstable step (bad qacc) in each.
-    `act` maps observations to actions; `make_act` instead builds an Act for each batch's env."""
+    `make_act` gives the actions for each batch's env (a policy ignores the env: `lambda env: act`)."""
     order = np.argsort(refs.lengths, kind="stable")
     trajs: list[np.ndarray | None] = [None] * refs.clips
     unstable = np.zeros(refs.clips, bool)
@@ -188,13 +188,13 @@ def rollout(spec: PolicySpec, refs: ReferenceSet, act: Act | None, assist: float
         if not actor_collisions:
             disable_actor_collisions(env.model)
         env.start_at(batch)
-        step_act = make_act(env) if make_act is not None else act
+        act = make_act(env)
         length = int(refs.lengths[batch].max())
         pos = np.empty((len(batch), length) + refs.pos.shape[1:])
         pos[:, 0] = np.stack([d.xpos[env.body_ids] for d in env.datas])
         obs = env.observe()
         for t in range(1, length):
-            obs = env.step(step_act(obs))[0]
+            obs = env.step(act(obs))[0]
             env.transitions.clear()  # AMP pairs: not needed here
             pos[:, t] = np.stack([d.xpos[env.body_ids] for d in env.datas])
         for k, c in enumerate(batch):
@@ -318,10 +318,11 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
         t1 = time.perf_counter()
         spec = base if path is None else policy_spec(xml, Path(path))
         if name == TEACHER:
-            trajs, unstable = rollout(spec, refs, None, assist, budget.envs, make_act=teacher_actions)
+            make_act = teacher_actions
         else:
             act = zero_actions(spec) if path is None else onnx_policy(Path(path), spec)
-            trajs, unstable = rollout(spec, refs, act, assist, budget.envs)
+            make_act = lambda env: act  # used within this iteration only
+        trajs, unstable = rollout(spec, refs, make_act, assist, budget.envs)
         per_clip = score(trajs, unstable, refs, clips, spec, env_cfg, budget, head)
         seconds = time.perf_counter() - t1
         rows.append({**row, "metrics": aggregate(per_clip), "seconds": round(seconds, 1), "per_clip": per_clip})
@@ -411,7 +412,7 @@ def physics_reactors(clips: list[Clip], reactors: list[np.ndarray], policy_path:
     act = onnx_policy(policy_path, spec)
     refs_clips = [reference_clip(c, r, None, "planner")[0] for c, r in zip(clips, reactors)]
     refs = build_reference_set(mujoco.MjModel.from_xml_path(str(xml)), spec, refs_clips)
-    trajs, unstable = rollout(spec, refs, act, 0.0, envs, actor_collisions=True)
+    trajs, unstable = rollout(spec, refs, lambda env: act, 0.0, envs, actor_collisions=True)
     head, fall = spec.joint_names.index("head"), EnvConfig.fall_head_frac * spec.height
     up = [bool(not u and (t[:, head, 2] >= fall).all()) for t, u in zip(trajs, unstable)]
     return [axes.from_mujoco(t).astype(np.float32) for t in trajs], up, spec.height
