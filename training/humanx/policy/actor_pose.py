@@ -76,6 +76,7 @@ class ActorPlacer:
 
     def place(self, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint positions (N, 22, 3), MuJoCo frame -> mocap pos (N, B, 3) and quat (N, B, 4) per actor body."""
+        joints = np.asarray(joints, np.float64)  # in double, as the page's twin computes (reference sets store float32)
         left = joints[:, self.left_hip] - joints[:, self.right_hip]
         yaw = np.arctan2(-left[:, 0], left[:, 1])  # forward = left x up; rest left is +y, forward +x
         q_head = np.zeros((len(joints), 4))

@@ -95,13 +95,22 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
     data = mujoco.MjData(model)
     body_ids = [model.body(n).id for n in spec.joint_names]
     dt = 1.0 / spec.fps
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("qpos", "qvel", "pos", "rot", "vel", "angvel", "actor")}
+    lengths = np.array([c.frames for c in clips])
+    if lengths.min() < 2:
+        raise ValueError(f"clip '{clips[int(lengths.argmin())].kind}' has {lengths.min()} frame(s); tracking needs at least 2")
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    # Filled in place, clip by clip: a training set is ~500k frames, and lists of per-clip parts
+    # concatenated at the end held it three times over (9.7 GB peak). qpos/qvel stay float64 (they are
+    # the simulator's reset state); what is only read for observations and rewards is float32.
+    f, nb = int(lengths.sum()), len(body_ids)
+    out = {"qpos": np.empty((f, model.nq)), "qvel": np.empty((f, model.nv)),
+           "pos": np.empty((f, nb, 3), np.float32), "rot": np.empty((f, nb, 3, 3), np.float32),
+           "vel": np.empty((f, nb, 3), np.float32), "angvel": np.empty((f, nb, 3), np.float32),
+           "actor": np.empty((f, nb, 3), np.float32), "feat": None}
     for c, clip in enumerate(clips):
-        if clip.frames < 2:
-            raise ValueError(f"clip '{clip.kind}' has {clip.frames} frame(s); tracking needs at least 2")
         qpos_c = qpos_from_clip(model, spec, clip) if qpos is None else qpos[c]
         # The reactor's joints as the sim body holds them (equal to the clip's when the heights match).
-        pos, rot = np.empty((clip.frames, len(body_ids), 3)), np.empty((clip.frames, len(body_ids), 3, 3))
+        pos, rot = np.empty((clip.frames, nb, 3)), np.empty((clip.frames, nb, 3, 3))
         for t in range(clip.frames):
             data.qpos[:] = qpos_c[t]
             mujoco.mj_kinematics(model, data)
@@ -110,17 +119,15 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
         for t in range(clip.frames - 1):
             mujoco.mj_differentiatePos(model, qvel[t], dt, qpos_c[t], qpos_c[t + 1])
         qvel[-1] = qvel[-2]
-        parts["qpos"].append(qpos_c)
-        parts["qvel"].append(qvel)
-        parts["pos"].append(pos)
-        parts["rot"].append(rot)
-        parts["vel"].append(np.gradient(pos, dt, axis=0))
-        parts["angvel"].append(_angular_velocity(rot, dt))
-        parts["actor"].append(axes.to_mujoco(clip.positions[:, ACTOR]))
-    arrays = {k: np.concatenate(v) for k, v in parts.items()}
-    lengths = np.array([c.frames for c in clips])
-    feat = self_features(arrays["pos"], arrays["rot"], arrays["vel"], arrays["angvel"])
-    return ReferenceSet(np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths, feat=feat, **arrays)
+        vel, angvel = np.gradient(pos, dt, axis=0), _angular_velocity(rot, dt)
+        feat = self_features(pos, rot, vel, angvel)
+        if out["feat"] is None:
+            out["feat"] = np.empty((f, feat.shape[1]), np.float32)
+        rows = slice(starts[c], starts[c] + clip.frames)
+        for k, v in (("qpos", qpos_c), ("qvel", qvel), ("pos", pos), ("rot", rot), ("vel", vel), ("angvel", angvel),
+                     ("actor", axes.to_mujoco(clip.positions[:, ACTOR])), ("feat", feat)):
+            out[k][rows] = v
+    return ReferenceSet(starts, lengths, **out)
 
 
 def synthetic_clips(n: int, frames: int, seed: int = 0, height: float = 1.70, motion: float = 1.0) -> list[Clip]:

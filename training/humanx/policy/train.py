@@ -250,26 +250,26 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     torch.set_num_threads(cfg.threads)
 
     spec = load_spec(Path(cfg.models or MODELS_DIR) / "humanoid.xml")
-    clips = load_reference_clips(cfg)
-    refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, clips)
     env_cfg = cfg.env_config()
     schedule = Schedule(cfg.curriculum_config(), cfg.iterations)
     schedule.apply(env_cfg)
-    env = TrackingEnv(spec, refs, env_cfg)
+    # Only the env holds the reference set (~2 GB for the CPU config): one with the extra data added
+    # later replaces it rather than sitting beside it.
+    extra_on = [bool(cfg.extra_data) and cfg.extra_data_from == 0]
+    env = TrackingEnv(spec, build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec,
+                                                load_reference_clips(cfg, extra_on[0])), env_cfg)
     trainer = Trainer(env, cfg.ppo_config())
     if resume:
         load_checkpoint(ckpt, trainer, schedule)
         schedule.apply(env_cfg)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2) + "\n")
 
-    extra_on = [False]
-
     def maybe_add_extra(it: int) -> None:
         """From extra_data_from on, track the extra references too (episodes restart)."""
         if cfg.extra_data and not extra_on[0] and it >= cfg.extra_data_from:
             extra_on[0] = True
-            refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, load_reference_clips(cfg, True))
-            env.set_references(refs)
+            env.set_references(build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec,
+                                                   load_reference_clips(cfg, True)))
             trainer.vec.refresh()
 
     dcfg = cfg.distill_config()
@@ -329,7 +329,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         plot_curves(log_path, out / "curves.png")
     last = rows[-1] if rows else {}  # no PPO iterations: the distilled policy as it is
     record = {
-        "task": TASK, "data": cfg.data, "clips": len(clips), "iterations": runner.current_learning_iteration,
+        "task": TASK, "data": cfg.data, "clips": env.refs.clips, "iterations": runner.current_learning_iteration,
         "samples": int(last.get("samples", 0)), "seed": cfg.seed, "final_assist": float(last.get("assist", 0.0)),
         "final_success_rate": float(last.get("success_rate", "nan")), "final_actor_noise": float(last.get("actor_noise", "nan")),
         "final_mismatch_prob": float(last.get("mismatch_prob", "nan")), "config": asdict(cfg),
