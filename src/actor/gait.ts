@@ -49,16 +49,10 @@ export class Gait {
     return out.set(x, 0, 0).applyAxisAngle(new THREE.Vector3(0, 1, 0), heading).add(pelvis).add(lead).setY(this.ankleHeight);
   }
 
+  /** Feet side by side under a standing pelvis facing `heading`. */
   reset(pelvis: THREE.Vector3, heading: number): void {
-    for (const side of SIDES) {
-      const f = this.feet[side];
-      this.home(side, pelvis, heading, new THREE.Vector3(), f.planted);
-      f.yaw = heading;
-      f.swing = null;
-    }
-    this.prev.copy(pelvis).setY(0);
-    this.vel.set(0, 0, 0);
-    this.walk = 0;
+    const at = (side: Side) => this.home(side, pelvis, heading, new THREE.Vector3(), new THREE.Vector3());
+    this.plant({ left: at('left'), right: at('right') }, { left: heading, right: heading }, pelvis, new THREE.Vector3());
   }
 
   /**
