@@ -22,7 +22,8 @@ from humanx.cli import MODELS_DIR, main
 from humanx.data.clip import ACTOR, Clip, save_clips
 from humanx.data.procedural import generate_clip
 from humanx.policy.evaluate import (
-    METHODS, OURS, PD, PHC, TEACHER, PolicyBudget, PolicyError, disable_actor_collisions, evaluate_policies, markdown_table,
+    METHODS, OURS, PD, PHC, TEACHER, PolicyBudget, PolicyError, clip_metrics, disable_actor_collisions, evaluate_policies,
+    markdown_table,
 )
 from humanx.policy.ppo import PPOConfig, smoke
 from humanx.policy.spec import load_spec
@@ -201,3 +202,19 @@ def test_a_policy_exported_for_other_pd_gains_or_ctrl_ranges_is_refused(archive,
         other.with_suffix(".json").write_text(json.dumps(bad))
         with pytest.raises(PolicyError, match="PD gains" if field == "kp" else "ctrl ranges"):
             evaluate_policies(archive, XML, {OURS: other}, PolicyBudget(), log=_quiet)
+
+
+def test_at_a_failure_the_pelvis_off_its_feet_tells_tipping_from_walking_off():
+    spec = load_spec(XML)
+    head, ankles = spec.joint_names.index("head"), [spec.joint_names.index(f"{s}_ankle") for s in ("left", "right")]
+    rng = np.random.default_rng(0)
+    ref = np.repeat(rng.normal(0.0, 0.3, (1, 22, 3)), 20, axis=0) + np.array([0.0, 0.0, 1.0])
+    walked_off = ref + np.linspace(0.0, 0.8, 20)[:, None, None] * np.array([1.0, 0.0, 0.0])  # upright, 0.8 m away
+    tipped = ref.copy()
+    tipped[:, [j for j in range(22) if j not in ankles]] += np.linspace(0.0, 0.8, 20)[:, None, None] * np.array([0.0, 1.0, 0.0])
+    off = clip_metrics(walked_off, ref, head, ankles, 0.0, False)
+    tip = clip_metrics(tipped, ref, head, ankles, 0.0, False)
+    assert off["failure"] == tip["failure"] == "mean joint error > 0.5 m"
+    assert off["pelvis_off_feet_at_failure_m"] == pytest.approx(0.0, abs=1e-9)
+    assert tip["pelvis_off_feet_at_failure_m"] == pytest.approx(np.linspace(0.0, 0.8, 20)[tip["failed_at_frame"]])
+    assert clip_metrics(ref, ref, head, ankles, 0.0, False)["pelvis_off_feet_at_failure_m"] is None

@@ -214,8 +214,13 @@ def iv_litres(reactor_mj: np.ndarray, reactor_height: float, actor_yup: np.ndarr
     return [interpenetration_volume(g_a, g_r, t, rng, samples) * 1e3 for t in range(len(frames))]
 
 
-def clip_metrics(sim: np.ndarray, ref: np.ndarray, head: int, fall_height: float, unstable: bool) -> dict:
-    """Success and error sums of one clip: sim/ref (T, 22, 3) MuJoCo frame, frame 0 the start state."""
+def clip_metrics(sim: np.ndarray, ref: np.ndarray, head: int, ankles: list[int], fall_height: float,
+                 unstable: bool) -> dict:
+    """Success and error sums of one clip: sim/ref (T, 22, 3) MuJoCo frame, frame 0 the start state.
+
+    At a failure it also gives how far the pelvis stands off its feet compared with the reference (horizontal
+    error of pelvis minus mid-ankle, m): large for a body tipping over planted feet, about 0 for an upright
+    one that walked off its path (both trip the 0.5 m criterion)."""
     err = np.linalg.norm(sim - ref, axis=-1)  # (T, 22) m
     mean_err = err.mean(1)
     finite = np.isfinite(sim).all((1, 2))
@@ -228,11 +233,17 @@ def clip_metrics(sim: np.ndarray, ref: np.ndarray, head: int, fall_height: float
         reason = "non-finite" if not finite[fail] else "fell" if fell[fail] else "mean joint error > 0.5 m"
     if unstable and fail is None:
         reason = "unstable simulation (MuJoCo reset the state)"
+    tilt = None
+    if fail is not None and finite[fail]:
+        def over(p: np.ndarray) -> np.ndarray:
+            return p[fail, 0, :2] - p[fail, ankles, :2].mean(0)
+
+        tilt = float(np.linalg.norm(over(sim) - over(ref)))
     vel = np.linalg.norm(np.diff(sim, axis=0) - np.diff(ref, axis=0), axis=-1).mean(1)
     acc = np.linalg.norm(np.diff(sim, 2, axis=0) - np.diff(ref, 2, axis=0), axis=-1).mean(1)
     return {
         "frames": len(sim), "success": reason is None, "failed_at_frame": fail, "failure": reason,
-        "max_mean_joint_error_m": float(mean_err.max()),
+        "max_mean_joint_error_m": float(mean_err.max()), "pelvis_off_feet_at_failure_m": tilt,
         # sums (mm) and counts, so that aggregates are frame means over the included clips
         "sums": {"mpjpe_mm": float(mean_err[1:].sum() * 1e3), "vel_mm": float(vel.sum() * 1e3),
                  "acc_mm": float(acc.sum() * 1e3)},
@@ -252,15 +263,17 @@ def aggregate(rows: list[dict]) -> dict:
         "succ": {k: mean(succ, k) for k in ERRORS},
         "all": {k: mean(rows, k) for k in ERRORS},
         "failures": {why: sum(r["failure"] == why for r in rows) for why in sorted({r["failure"] for r in rows} - {None})},
+        "median_pelvis_off_feet_at_failure_m": float(np.median(tilts)) if (tilts := [
+            r["pelvis_off_feet_at_failure_m"] for r in rows if r["pelvis_off_feet_at_failure_m"] is not None]) else None,
     }
 
 
 def score(trajs: list[np.ndarray], unstable: np.ndarray, refs: ReferenceSet, clips: list[Clip], spec: PolicySpec,
           env_cfg: EnvConfig, budget: PolicyBudget, head: int) -> list[dict]:
-    rows = []
+    rows, ankles = [], [spec.joint_names.index(f"{side}_ankle") for side in ("left", "right")]
     for c, (sim, clip) in enumerate(zip(trajs, clips)):
         s, n = refs.starts[c], refs.lengths[c]
-        r = clip_metrics(sim, refs.pos[s : s + n], head, env_cfg.fall_head_frac * spec.height, bool(unstable[c]))
+        r = clip_metrics(sim, refs.pos[s : s + n], head, ankles, env_cfg.fall_head_frac * spec.height, bool(unstable[c]))
         frames = np.arange(1, n, budget.iv_every)
         rng = np.random.default_rng([budget.seed, c])  # per clip: rows do not depend on batching or order
         iv = iv_litres(sim, spec.height, clip.positions[:, ACTOR], clip.heights[ACTOR], frames, rng, budget.iv_samples)
@@ -327,8 +340,10 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
         seconds = time.perf_counter() - t1
         rows.append({**row, "metrics": aggregate(per_clip), "seconds": round(seconds, 1), "per_clip": per_clip})
         m = rows[-1]["metrics"]
+        tilt = m["median_pelvis_off_feet_at_failure_m"]
         log(f"{name}: success {m['success_rate']:.1%}, E_mpjpe(all) {m['all']['mpjpe_mm']:.1f} mm, "
-            f"IV {m['IV_litres']:.3f} L ({seconds:.0f} s)")
+            f"IV {m['IV_litres']:.3f} L ({seconds:.0f} s)"
+            + ("" if tilt is None else f"; at a failure the pelvis is {tilt:.2f} m off its feet (median)"))
     meta = {
         "test": str(test_path), "test_clips": len(clips), "test_clips_in_split": len(all_clips),
         "frames": int(refs.lengths.sum()), "model": str(xml), "budget": asdict(budget),
