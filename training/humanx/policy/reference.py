@@ -106,7 +106,7 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
     out = {"qpos": np.empty((f, model.nq)), "qvel": np.empty((f, model.nv)),
            "pos": np.empty((f, nb, 3), np.float32), "rot": np.empty((f, nb, 3, 3), np.float32),
            "vel": np.empty((f, nb, 3), np.float32), "angvel": np.empty((f, nb, 3), np.float32),
-           "actor": np.empty((f, nb, 3), np.float32), "feat": None}
+           "actor": np.empty((f, nb, 3), np.float32), "feat": np.empty((f, spec.self_dim), np.float32)}
     for c, clip in enumerate(clips):
         qpos_c = qpos_from_clip(model, spec, clip) if qpos is None else qpos[c]
         # The reactor's joints as the sim body holds them (equal to the clip's when the heights match).
@@ -120,12 +120,10 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
             mujoco.mj_differentiatePos(model, qvel[t], dt, qpos_c[t], qpos_c[t + 1])
         qvel[-1] = qvel[-2]
         vel, angvel = np.gradient(pos, dt, axis=0), _angular_velocity(rot, dt)
-        feat = self_features(pos, rot, vel, angvel)
-        if out["feat"] is None:
-            out["feat"] = np.empty((f, feat.shape[1]), np.float32)
         rows = slice(starts[c], starts[c] + clip.frames)
         for k, v in (("qpos", qpos_c), ("qvel", qvel), ("pos", pos), ("rot", rot), ("vel", vel), ("angvel", angvel),
-                     ("actor", axes.to_mujoco(clip.positions[:, ACTOR])), ("feat", feat)):
+                     ("actor", axes.to_mujoco(clip.positions[:, ACTOR])),
+                     ("feat", self_features(pos, rot, vel, angvel))):
             out[k][rows] = v
     return ReferenceSet(starts, lengths, **out)
 
