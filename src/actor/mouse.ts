@@ -11,6 +11,9 @@ import type { Puppet } from './puppet';
 import type { Side } from './body';
 import { gestureByKey } from './gestures';
 
+/** a press whose ray passes this close to a hand or wrist body's origin grabs that hand (m) */
+const GRAB_RADIUS_M = 0.08;
+
 export interface PuppetInputHooks {
   /** called whenever the user drives the actor (so the page can switch to the puppet source) */
   onDrive(): void;
@@ -49,18 +52,34 @@ export function bindMouseKeyboard(
     marker.visible = true;
   };
 
+  // A press on a hand or forearm grabs it; so does one that passes within GRAB_RADIUS_M of a hand, which is
+  // a small target (and, on a slow machine, drawn where it was a frame ago).
+  const grabbedHand = (): { side: Side; point: THREE.Vector3 } | null => {
+    const hit = ray.intersectObject(actor.root, true)[0];
+    const b = hit ? actor.bodyOf(hit.object) : -1;
+    const side = b >= 0 ? handSide(actor.bodies[b].userData.body as string) : null;
+    if (hit && side) return { side, point: hit.point };
+    let best: { side: Side; point: THREE.Vector3 } | null = null, bestDist = GRAB_RADIUS_M;
+    for (const body of actor.bodies) {
+      const near = handSide(body.userData.body as string);
+      if (!near || (body.userData.body as string).endsWith('elbow')) continue;
+      const p = body.getWorldPosition(new THREE.Vector3());
+      const d = ray.ray.distanceToPoint(p);
+      if (d < bestDist) [best, bestDist] = [{ side: near, point: p }, d];
+    }
+    return best;
+  };
+
   canvas.addEventListener('pointerdown', (e) => {
     if (e.button !== 0) return;
     cast(e);
     hooks.onDrive();
-    const hit = ray.intersectObject(actor.root, true)[0];
-    const b = hit ? actor.bodyOf(hit.object) : -1;
-    const side = b >= 0 ? handSide(actor.bodies[b].userData.body as string) : null;
-    if (hit && side) {
+    const grab = grabbedHand();
+    if (grab) {
       const normal = new THREE.Vector3();
       camera.getWorldDirection(normal);
-      drag = { kind: 'hand', side, plane: new THREE.Plane().setFromNormalAndCoplanarPoint(normal, hit.point) };
-      puppet.setHand(side, hit.point);
+      drag = { kind: 'hand', side: grab.side, plane: new THREE.Plane().setFromNormalAndCoplanarPoint(normal, grab.point) };
+      puppet.setHand(grab.side, grab.point);
     } else {
       drag = { kind: 'walk' };
       walkTo();

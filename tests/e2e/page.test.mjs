@@ -69,6 +69,9 @@ describe('desktop page', () => {
     // it and walked the actor 8.7 m off)
     let s0 = await state(page);
     for (let i = 0; i < 40; i++) {
+      // two states a frame or more apart: at CI's 1-2 fps, two reads 250 ms apart often came from the same
+      // frame and called a moving hand still
+      await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
       await new Promise((r) => setTimeout(r, 250));
       const s = await state(page);
       const still = [J.left_wrist, J.right_wrist].every((j) => dist(s.actor.joints[j], s0.actor.joints[j]) < 0.005);
