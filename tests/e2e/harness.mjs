@@ -68,13 +68,20 @@ export async function launch() {
 }
 
 /**
+ * Emscripten's runtime (MuJoCo WASM) logs these three lines with console.error when a module is still
+ * instantiating after 10 s: a progress note, not a fault (a fresh-clone CI run restarting the physics worker
+ * on its loaded 2 cores printed them; the worker then ran).
+ */
+const EMSCRIPTEN_SLOW_START = /^(still waiting on run dependencies:|dependency: wasm-instantiate|\(end of list\))$/;
+
+/**
  * Opens the page and collects console errors and page errors into `problems`.
  * Resolves once window.humanx.ready settled (rejections are returned, not thrown).
  */
 export async function open(browser, url, { width = 1280, height = 720 } = {}) {
   const page = await browser.newPage({ viewport: { width, height } });
   const problems = [];
-  page.on('console', (m) => m.type() === 'error' && problems.push(`console: ${m.text()}`));
+  page.on('console', (m) => m.type() === 'error' && !EMSCRIPTEN_SLOW_START.test(m.text()) && problems.push(`console: ${m.text()}`));
   page.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
   await page.goto(url);
   await page.waitForFunction(() => !!(window.humanx && window.humanx.ready), null, { timeout: 30_000 });
