@@ -113,6 +113,9 @@ def test_root_assist_keeps_the_pd_tracker_standing_where_it_falls_without(archiv
     # success on every clip: both conventions are the same clips, so the same numbers
     assert rows[1.0]["succ"] == rows[1.0]["all"]
     assert rows[0.0]["succ"]["mpjpe_mm"] < rows[0.0]["all"]["mpjpe_mm"]  # the fall only counts in "all"
+    # standing references the floor can give throughout (feasibility.py): success on them is the success rate
+    assert rows[0.0]["reference_frames_cop_outside"]["failed"] == 0.0
+    assert rows[0.0]["success_on_feasible_clips"] == rows[0.0]["success_rate"]
 
 
 def test_the_teacher_row_balances_without_assist_where_the_pd_tracker_falls(archive):

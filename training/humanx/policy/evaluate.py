@@ -54,9 +54,10 @@ import mujoco
 import numpy as np
 
 from .. import axes
-from ..data.clip import ACTOR, Clip, DataError, load_clips
+from ..data.clip import ACTOR, FPS, Clip, DataError, load_clips
 from ..eval.geometry import IV_SAMPLES, interpenetration_volume, pose_geoms
 from .env import EnvConfig, TrackingEnv
+from .feasibility import OUTSIDE_MARGIN, reference_feasibility
 from .reference import ReferenceSet, build_reference_set
 from .spec import PolicySpec, load_spec
 
@@ -265,11 +266,18 @@ def aggregate(rows: list[dict]) -> dict:
         "failures": {why: sum(r["failure"] == why for r in rows) for why in sorted({r["failure"] for r in rows} - {None})},
         "median_pelvis_off_feet_at_failure_m": float(np.median(tilts)) if (tilts := [
             r["pelvis_off_feet_at_failure_m"] for r in rows if r["pelvis_off_feet_at_failure_m"] is not None]) else None,
+        # how much of each group's references the floor cannot give (feasibility.py): a tracker's ceiling
+        "reference_frames_cop_outside": {
+            group: float(np.mean([r["frames_cop_outside"] for r in keep])) if keep else None
+            for group, keep in (("tracked", succ), ("failed", [r for r in rows if not r["success"]]))
+        },
+        "success_on_feasible_clips": float(np.mean([r["success"] for r in feasible])) if (feasible := [
+            r for r in rows if r["frames_cop_outside"] == 0.0]) else None,
     }
 
 
 def score(trajs: list[np.ndarray], unstable: np.ndarray, refs: ReferenceSet, clips: list[Clip], spec: PolicySpec,
-          env_cfg: EnvConfig, budget: PolicyBudget, head: int) -> list[dict]:
+          env_cfg: EnvConfig, budget: PolicyBudget, head: int, feasibility: list[dict]) -> list[dict]:
     rows, ankles = [], [spec.joint_names.index(f"{side}_ankle") for side in ("left", "right")]
     for c, (sim, clip) in enumerate(zip(trajs, clips)):
         s, n = refs.starts[c], refs.lengths[c]
@@ -279,7 +287,7 @@ def score(trajs: list[np.ndarray], unstable: np.ndarray, refs: ReferenceSet, cli
         iv = iv_litres(sim, spec.height, clip.positions[:, ACTOR], clip.heights[ACTOR], frames, rng, budget.iv_samples)
         r["sums"]["IV_litres"], r["counts"]["IV_litres"] = float(sum(iv)), len(iv)
         means = {k: r["sums"][k] / r["counts"][k] if r["counts"][k] else None for k in r["sums"]}
-        rows.append({"clip": c, "kind": clip.kind, **means, **r})
+        rows.append({"clip": c, "kind": clip.kind, **means, **r, **feasibility[c]})
     return rows
 
 
@@ -309,7 +317,10 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
     refs = build_reference_set(model, base, clips)
     head = base.joint_names.index("head")
     env_cfg = EnvConfig()
-    log(f"{len(clips)} clips, {int(refs.lengths.sum())} frames ({time.perf_counter() - t0:.0f} s to prepare)")
+    feasibility = reference_feasibility(model, refs, FPS)
+    log(f"{len(clips)} clips, {int(refs.lengths.sum())} frames ({time.perf_counter() - t0:.0f} s to prepare); the "
+        f"references ask for a centre of pressure > {100 * OUTSIDE_MARGIN:.0f} cm outside the feet in "
+        f"{np.mean([f['frames_cop_outside'] for f in feasibility]):.1%} of frames (per-clip mean)")
 
     ref_iv = []
     for c, clip in enumerate(clips):
@@ -336,14 +347,17 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
             act = zero_actions(spec) if path is None else onnx_policy(Path(path), spec)
             make_act = lambda env: act  # used within this iteration only
         trajs, unstable = rollout(spec, refs, make_act, assist, budget.envs)
-        per_clip = score(trajs, unstable, refs, clips, spec, env_cfg, budget, head)
+        per_clip = score(trajs, unstable, refs, clips, spec, env_cfg, budget, head, feasibility)
         seconds = time.perf_counter() - t1
         rows.append({**row, "metrics": aggregate(per_clip), "seconds": round(seconds, 1), "per_clip": per_clip})
         m = rows[-1]["metrics"]
-        tilt = m["median_pelvis_off_feet_at_failure_m"]
+        tilt, out = m["median_pelvis_off_feet_at_failure_m"], m["reference_frames_cop_outside"]
         log(f"{name}: success {m['success_rate']:.1%}, E_mpjpe(all) {m['all']['mpjpe_mm']:.1f} mm, "
             f"IV {m['IV_litres']:.3f} L ({seconds:.0f} s)"
-            + ("" if tilt is None else f"; at a failure the pelvis is {tilt:.2f} m off its feet (median)"))
+            + ("" if tilt is None else f"; at a failure the pelvis is {tilt:.2f} m off its feet (median)")
+            + ("" if out["failed"] is None or out["tracked"] is None else
+               f"; the floor cannot give {out['failed']:.1%} of the failed clips' frames, {out['tracked']:.1%} of the "
+               f"tracked ones'"))
     meta = {
         "test": str(test_path), "test_clips": len(clips), "test_clips_in_split": len(all_clips),
         "frames": int(refs.lengths.sum()), "model": str(xml), "budget": asdict(budget),
@@ -408,7 +422,20 @@ def describe(result: dict, command: str) -> str:
         f"error of the joints' second / first frame differences. E_* columns: over the successful clips (PHC's "
         f"convention); \"all\": over every clip to its end, falls included. IV: every {meta['budget']['iv_every']}th "
         f"frame of every clip.\n\n"
+        + feasibility_line(result)
     )
+
+
+def feasibility_line(result: dict) -> str:
+    """Success on the clips whose references the floor can give throughout (feasibility.py), per row."""
+    rows = [r for r in result["rows"] if r.get("metrics") and r["metrics"].get("success_on_feasible_clips") is not None]
+    if not rows:
+        return ""
+    clips = [c for c in rows[0]["per_clip"] if c["frames_cop_outside"] == 0.0]
+    return (f"Feasible references: in {len(clips)} of the {len(rows[0]['per_clip'])} clips the reference never asks the "
+            f"floor for a centre of pressure more than {100 * OUTSIDE_MARGIN:.0f} cm outside the feet (inverse dynamics, "
+            f"`policy/feasibility.py`); the rest ask for it at lift-off and landing. Success on those clips: "
+            + "; ".join(f"{r['method']} {r['metrics']['success_on_feasible_clips']:.1%}" for r in rows) + ".\n\n")
 
 
 # --- planner + policy: the main table's physics rows -------------------------------------------
