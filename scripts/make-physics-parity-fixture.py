@@ -6,7 +6,7 @@ writes tests/integration/physics-parity.fixture.json, which
 tests/integration/physics-parity.test.ts replays on MuJoCo WASM. Needs the
 procedural data set (`humanx data`, seed 0).
 
-Usage: python scripts/make-physics-parity-fixture.py [--data data/procedural/val.npz] [--clip-kind push] [--start 40]
+Usage: python scripts/make-physics-parity-fixture.py [--data data/procedural/val.npz] [--clip-kind push] [--start 59] [--seed 1]
 """
 
 from __future__ import annotations
@@ -25,9 +25,9 @@ def main() -> None:
     p.add_argument("--xml", default=str(ROOT / "public" / "models" / "humanoid.xml"))
     p.add_argument("--data", default=str(ROOT / "data" / "procedural" / "val.npz"))
     p.add_argument("--clip-kind", default="push")
-    p.add_argument("--start", type=int, default=40, help="clip frame to start from (push, 40: the push lands while "
-                   "the reactor stumbles: >1000 physics steps with reactor-actor contact)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--start", type=int, default=59, help="clip frame to start from (generator 1.3's first push, 59 with "
+                   "seed 1: the push lands while the reactor stumbles, 123 physics steps with reactor-actor contact)")
+    p.add_argument("--seed", type=int, default=1)
     p.add_argument("--out", default=str(ROOT / "tests" / "integration" / "physics-parity.fixture.json"))
     a = p.parse_args()
     fx = make_fixture(Path(a.xml), Path(a.data), a.clip_kind, a.start, a.seed)

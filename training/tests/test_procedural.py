@@ -10,9 +10,9 @@ import pytest
 from humanx.body import make_skeleton
 from humanx.cli import main
 from humanx.data import load_clips
-from humanx.data.clip import FPS
 from humanx.data.procedural import KINDS, generate_clip, preset_prompts
 from humanx.data.procedural.dataset import SPLITS
+from humanx.data.procedural.motion import zero_moment_point
 
 SEEDS = range(6)
 CONTACT_KINDS = {"hug"}  # torsos may touch only here
@@ -282,24 +282,22 @@ def test_motion_has_no_pops(clips):
 
 
 def test_walking_bodies_balance_on_the_stance_foot(clips):
-    """The pelvis path is one an inverted pendulum standing on the feet can follow: the centre of pressure it
-    implies, x − x''/ω² (horizontal, ω² = g / pelvis height), lies at the stance ankle while the other foot
-    swings. The former path (a smoothed mean of the feet) implied one 0.18 m from it (median), and a simulated
-    body tracking it fell sideways."""
+    """The whole body's zero-moment point (the centre of pressure the motion asks of the floor) lies at the stance
+    ankle while the other foot swings. Median 0.03 m here; with the pelvis alone balanced (generator 1.2: the
+    swing leg's momentum left out) it was 0.085 m, and with the former path (a smoothed mean of the feet) the
+    pelvis alone implied 0.18 m, which a simulated body fell sideways from."""
     dist = []
     for k in ("walk_at", "walk_past", "handshake", "beckon", "hug"):
         for c in clips[k]:
             for p in range(2):
                 sk = make_skeleton(c.heights[p])
-                pos = c.positions[:, p]
+                pos = c.positions[:, p].astype(np.float64)
+                zmp = zero_moment_point(sk, pos)[2:-2, [0, 2]]  # the ends have one-sided accelerations
                 ankles = sk.indices(["left_ankle", "right_ankle"])
-                pelvis = pos[:, 0][:, [0, 2]]
-                acc = (pelvis[2:] - 2 * pelvis[1:-1] + pelvis[:-2]) * FPS**2
-                cop = pelvis[1:-1] - acc / (9.81 / pos[:, 0, 1].mean())
-                up = (pos[1:-1, ankles, 1] > sk.rest[ankles[0], 1] + 0.01)
+                up = pos[2:-2, ankles, 1] > sk.rest[ankles[0], 1] + 0.01
                 single = up.sum(1) == 1
                 stance = np.where(up[:, 0], ankles[1], ankles[0])
-                foot = pos[1:-1][np.arange(len(cop)), stance][:, [0, 2]]
-                dist.append(np.linalg.norm(cop - foot, axis=-1)[single])
+                foot = pos[2:-2][np.arange(len(zmp)), stance][:, [0, 2]]
+                dist.append(np.linalg.norm(zmp - foot, axis=-1)[single])
     d = np.concatenate(dist)
     assert len(d) > 1000 and np.median(d) < 0.05, (len(d), np.median(d))

@@ -36,15 +36,16 @@ STEPS = 300  # control steps (10 s at 30 Hz), as issue 5 asks
 ACTION_NOISE = 0.15  # std of the noise on the tracking actions, policy units (x ACTION_SCALE rad)
 # 0.3 until the legs' kp doubled (2026-12-18): at 0.3 the stiffer body fell at control step 23 with 23 contact steps.
 # Tolerances on |qpos_wasm - qpos_python| (root position m, root quaternion, hinge angles rad), per control step.
-# Measured on this fixture: <= 4.1e-14 over the first 60 steps, 2.4e-12 over all 300 (WASM 3.5.1 vs Python 3.5.0;
-# the fixtures of the softer legs: 8.2e-14 / 1.9e-11 and 1.7e-13 / 3.2e-9).
-# EARLY: rounding-level agreement while the push starts; a float32 somewhere on one side, or any modelling
-# difference, shows here at once (a 1e-9 rad change of one PD target moves qpos by 1.5e-10 in the first step).
-# ALL: ~400x the worst measured on this fixture (it was 1e-6 for a stumble that amplified differences 1000x more).
+# Measured on this fixture (generator 1.3's push, falls at control step 44): <= 1.3e-12 over the first 30 steps,
+# 1.1e-10 over all 300 (WASM 3.5.1 vs Python 3.5.0; generator 1.2's fixture, falling at step 67: 4.1e-14 over 60 /
+# 2.4e-12; the softer legs' fixtures: 8.2e-14 / 1.9e-11 and 1.7e-13 / 3.2e-9).
+# EARLY: rounding-level agreement while the push starts, before the fall amplifies it; a float32 somewhere on one
+# side, or any modelling difference, shows here at once (a 1e-9 rad change of one PD target moves qpos by 1.5e-10
+# in the first step).
+# ALL: ~10x the worst measured on this fixture (it was 1e-6 for a stumble that amplified differences 1000x more).
 # Real mismatches are far larger (measured in Python on the softer legs' fixture): kp +0.1 % gives 6e-5 after one
-# control step and 0.38 by step 30, friction -1 % 5e-4 / 0.09, timestep +0.1 % 7e-5 / 0.015; the same 1e-9 rad
-# change reaches 8e-8 on this fixture.
-TOLERANCE = {"early_steps": 60, "early": 1e-12, "all": 1e-9}
+# control step and 0.38 by step 30, friction -1 % 5e-4 / 0.09, timestep +0.1 % 7e-5 / 0.015.
+TOLERANCE = {"early_steps": 30, "early": 1e-11, "all": 1e-9}
 
 
 def b64(a: np.ndarray, dtype: str = "<f8") -> str:

@@ -320,7 +320,7 @@ def hug(sc: Scene) -> None:
     sc.mark(cue, resp)
     # pelvises end this far apart; each leans in over the feet so the chests meet
     lean = 0.06
-    hug_d = 0.075 * (a.h + r.h) + 2 * lean + rng.uniform(-0.02, 0.02)
+    hug_d = 0.075 * (a.h + r.h) + 2 * lean - 0.05 + rng.uniform(-0.02, 0.02)  # - 0.05: what _balance() takes back
     # a little off-centre, so that the feet interleave instead of meeting toe to toe
     shift = rng.choice([-1.0, 1.0]) * 0.09 * 0.5 * (a.s + r.s)
     gap = sc.gap()

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.ndimage import convolve1d, gaussian_filter1d
 
 from ...body import forward_kinematics, make_skeleton
-from ...body.anthropometry import DEFAULT_HEIGHT
+from ...body.anthropometry import DEFAULT_HEIGHT, mass_fraction
 from ...body.skeleton import euler_xyz_to_matrix
 from ..clip import FPS
 from .ik import arm_ik, leg_ik
@@ -26,6 +26,9 @@ LEFT, RIGHT = 0, 1
 SIDES = ("left", "right")
 UP = np.array([0.0, 1.0, 0.0])
 GRAVITY = 9.81  # m/s²
+BALANCE_ITERATIONS = 3  # Person._balance(): 3 leave a beckon clip's worst frame 5 cm outside the feet (none: 20)
+MAX_BALANCE_SHIFT = 0.1  # m, the most _balance() moves the pelvis per iteration
+BALANCE_SLOW_FRAMES = 20.0  # σ of the slow part of the shift, which _balance() leaves alone
 
 
 def min_jerk(s: np.ndarray) -> np.ndarray:
@@ -59,6 +62,23 @@ def yaw_of(v: np.ndarray) -> np.ndarray:
 
 def wrap(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def zero_moment_point(skel, pos: np.ndarray) -> np.ndarray:
+    """(T, 3) the point on the floor about which gravity and the segments' accelerations have no moment, i.e. the
+    centre of pressure a motion (joint positions (T, 22, 3), Y-up, FPS) asks of the floor. Each segment's mass
+    (anthropometry) sits at its bone's middle (between its joint and its first child; at the joint for end
+    segments)."""
+    child = [next((k for k, p in enumerate(skel.parents) if p == j), j) for j in range(len(skel.names))]
+    mass = np.array([mass_fraction(n) + (mass_fraction(n.replace("wrist", "hand")) if "wrist" in n else 0.0)
+                     for n in skel.names])
+    x = 0.5 * (pos + pos[:, child])
+    a = np.gradient(np.gradient(x, 1.0 / FPS, axis=0), 1.0 / FPS, axis=0)
+    load = mass[None] * (a[..., 1] + GRAVITY)  # (T, J) each segment's share of the vertical floor force
+    out = np.zeros((len(pos), 3))
+    for h in (0, 2):  # horizontal axes (Y-up)
+        out[:, h] = (np.sum(load * x[..., h], 1) - np.sum(mass[None] * x[..., 1] * a[..., h], 1)) / load.sum(1)
+    return out
 
 
 class Person:
@@ -296,6 +316,7 @@ class Person:
         tau = np.arange(-int(5 * FPS / omega), int(5 * FPS / omega) + 1) / FPS
         kernel = np.exp(-omega * np.abs(tau))
         mid = convolve1d(cop, kernel / kernel.sum(), axis=0, mode="nearest")
+        self.pivot, self.pivot_kernel = cop, kernel / kernel.sum()  # for _balance()
         yaws = np.unwrap(self.foot_yaw, axis=1)
         yaw = gaussian_filter1d(yaws[0] + 0.5 * wrap(yaws[1] - yaws[0]), 3.0, mode="nearest")
         yaw = yaw + self.pelvis_tilt[:, 2]
@@ -324,6 +345,7 @@ class Person:
             self.angles[:, sk.index(f"{SIDES[s]}_elbow"), 1] += (
                 (-1 if s == LEFT else 1) * 0.6 * self.arm_swing * np.maximum(lead, 0)
             )
+        self._balance()
 
     def fk(self) -> tuple[np.ndarray, np.ndarray]:
         return forward_kinematics(self.skel, self.root_pos, self.root_rot, self.clipped())
@@ -389,13 +411,42 @@ class Person:
         self.add("neck", 0, 0.5 * pitch)
         self.add("head", 0, 0.5 * pitch)
 
-    def finalize(self):
-        """Legs by IK onto the ankle targets, limits, FK. Returns positions, angles, root_pos, root_rot."""
+    def _solve_legs(self) -> np.ndarray:
         sk = self.skel
         for s in (LEFT, RIGHT):
             hip, *legs = leg_ik(sk, SIDES[s], self.root_pos, self.root_rot, self.feet[s], self.foot_yaw[s])
             for k, ang in enumerate(legs):  # hip, knee, ankle, toe joints are 3 apart in the joint order
                 self.angles[:, hip + 3 * k] = ang
-        ang = self.clipped()
-        pos, _ = forward_kinematics(sk, self.root_pos, self.root_rot, ang)
+        return self.clipped()
+
+    def _balance(self) -> None:
+        """The pelvis moved over the ground until the whole body's zero-moment point is the pendulum's pivot.
+
+        prepare() moves the pelvis as an inverted pendulum on the stance foot, but the swinging leg, arms and
+        trunk have momentum of their own: at lift-off a swing leg's push forward asked the floor for a centre of
+        pressure 0.2 m behind the stance heel, which no tracker can follow (docs/policy/README.md, "What the
+        references ask of the floor"). The pelvis shift that moves the zero-moment point by e is e through the
+        pendulum's own kernel (x − x''/ω² = e); the legs are re-solved onto the same footsteps each time.
+        - Only the fast part of the shift is applied: a held lean (into a hug's partner, who holds it) stays.
+        - It runs at the end of prepare(), before the scripts reach for anything, so hands meet where the
+          scripts put them; the arms' reaching is not balanced (a few % of the mass each).
+        - Making the centre of mass, not the zero-moment point, follow the pendulum made references worse: the
+          pelvis then counters the leg's push at hip height, a moment of its own. Keeping the pelvis within the
+          legs' reach after each shift (as prepare() does) made them worse too: the height kinks it leaves
+          are vertical accelerations; MAX_BALANCE_SHIFT keeps the feet on the floor instead."""
+        for _ in range(BALANCE_ITERATIONS):
+            self._solve_legs()
+            pos, _ = self.fk()
+            err = zero_moment_point(self.skel, pos) - self.pivot
+            err[:, 1] = 0.0
+            shift = convolve1d(err, self.pivot_kernel, axis=0, mode="nearest")
+            shift = shift - gaussian_filter1d(shift, BALANCE_SLOW_FRAMES, axis=0, mode="nearest")
+            # a scripted stumble (push) asks for metres: beyond a few centimetres the legs would leave the floor
+            shift *= np.minimum(1.0, MAX_BALANCE_SHIFT / np.maximum(np.linalg.norm(shift, axis=-1), 1e-9))[:, None]
+            self.root_pos = self.root_pos - shift
+
+    def finalize(self):
+        """Legs by IK onto the ankle targets, limits, FK. Returns positions, angles, root_pos, root_rot."""
+        ang = self._solve_legs()
+        pos, _ = forward_kinematics(self.skel, self.root_pos, self.root_rot, ang)
         return pos, ang, self.root_pos, self.root_rot
