@@ -26,7 +26,7 @@ LEFT, RIGHT = 0, 1
 SIDES = ("left", "right")
 UP = np.array([0.0, 1.0, 0.0])
 GRAVITY = 9.81  # m/s²
-BALANCE_ITERATIONS = 3  # Person._balance(): 3 leave a beckon clip's worst frame 5 cm outside the feet (none: 20)
+BALANCE_ITERATIONS = 3  # Person._balance(); a beckon test clip's frames > 3 cm outside the feet: 2 % (none: 7 %)
 MAX_BALANCE_SHIFT = 0.1  # m, the most _balance() moves the pelvis per iteration
 BALANCE_SLOW_FRAMES = 20.0  # σ of the slow part of the shift, which _balance() leaves alone
 
