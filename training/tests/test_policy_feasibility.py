@@ -61,3 +61,24 @@ def test_dropping_faster_than_gravity_needs_the_floor_to_pull(standing):
     qpos[:, 2] -= 0.5 * 12.0 * t**2
     qvel[:, 2] = -12.0 * t
     assert np.all(np.isinf(cop_outside_support(model, qpos, qvel, FPS)[2:-2]))
+
+
+def test_the_cop_moves_against_the_acceleration(standing):
+    """Speeding up forward puts the CoP behind the centre of mass, past the short heel (7.7 cm behind the ankle);
+    backward puts it ahead, where the toes still hold it. Measured at 1.5 m/s²: 4.7 cm outside / inside. A sign
+    error in the CoP swaps the two."""
+    model, qpos = standing
+    d = mujoco.MjData(model)
+    d.qpos[:] = qpos[0]
+    mujoco.mj_kinematics(model, d)
+    forward = d.xmat[model.body("pelvis").id].reshape(3, 3)[:2, 0]  # the pelvis's x axis faces forward
+    forward /= np.linalg.norm(forward)
+    t = np.arange(T) / FPS
+    out = {}
+    for a in (1.5, -1.5):
+        q, v = qpos.copy(), np.zeros((T, model.nv))
+        q[:, :2] += 0.5 * a * t[:, None] ** 2 * forward
+        v[:, :2] = a * t[:, None] * forward
+        out[a] = cop_outside_support(model, q, v, FPS)[2:-2]
+    assert np.all(out[1.5] > 0.02), out[1.5]
+    assert np.all(out[-1.5] == 0.0), out[-1.5]

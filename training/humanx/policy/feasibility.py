@@ -55,18 +55,17 @@ def distance_outside(points: np.ndarray, p: np.ndarray) -> float:
 def cop_outside_support(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray, fps: float) -> np.ndarray:
     """(T,) m: how far the CoP that the reference asks for lies outside its feet's support polygon (0 = feasible;
     inf where it would need the floor to pull or no foot touches it). End frames (one-sided differences) are 0."""
-    m = model
-    opt_flags = m.opt.disableflags
-    m.opt.disableflags = opt_flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
-    d = mujoco.MjData(m)
-    pelvis = m.body("pelvis").id
-    geoms = _foot_geoms(m)
+    opt_flags = model.opt.disableflags
+    model.opt.disableflags = opt_flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
+    d = mujoco.MjData(model)
+    pelvis = model.body("pelvis").id
+    geoms = _foot_geoms(model)
     qacc = np.gradient(qvel, 1.0 / fps, axis=0)
     out = np.zeros(len(qpos))
     try:
         for f in range(1, len(qpos) - 1):
             d.qpos[:], d.qvel[:], d.qacc[:] = qpos[f], qvel[f], qacc[f]
-            mujoco.mj_inverse(m, d)
+            mujoco.mj_inverse(model, d)
             force = d.qfrc_inverse[:3]  # free joint: world force, then body-frame torque at the pelvis
             torque = d.xmat[pelvis].reshape(3, 3) @ d.qfrc_inverse[3:6]
             if force[2] <= 0:
@@ -75,11 +74,11 @@ def cop_outside_support(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarra
             ground = np.array([d.xpos[pelvis, 0], d.xpos[pelvis, 1], 0.0])
             moment = torque + np.cross(d.xpos[pelvis] - ground, force)
             cop = ground[:2] + np.array([-moment[1], moment[0]]) / force[2]
-            corners = np.concatenate([d.geom_xpos[g] + (_CORNERS * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T
+            corners = np.concatenate([d.geom_xpos[g] + (_CORNERS * model.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T
                                       for g in geoms])
             out[f] = distance_outside(corners[corners[:, 2] < FLOOR_TOLERANCE, :2], cop)
     finally:
-        m.opt.disableflags = opt_flags
+        model.opt.disableflags = opt_flags
     return out
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.ndimage import convolve1d, gaussian_filter1d
 
 from ...body import forward_kinematics, make_skeleton
-from ...body.anthropometry import DEFAULT_HEIGHT, mass_fraction
+from ...body.anthropometry import DEFAULT_HEIGHT, HANDS, mass_fraction
 from ...body.skeleton import euler_xyz_to_matrix
 from ..clip import FPS
 from .ik import arm_ik, leg_ik
@@ -67,11 +67,10 @@ def wrap(a):
 def zero_moment_point(skel, pos: np.ndarray) -> np.ndarray:
     """(T, 3) the point on the floor about which gravity and the segments' accelerations have no moment, i.e. the
     centre of pressure a motion (joint positions (T, 22, 3), Y-up, FPS) asks of the floor. Each segment's mass
-    (anthropometry) sits at its bone's middle (between its joint and its first child; at the joint for end
-    segments)."""
+    (anthropometry; a hand's with its wrist) sits at its bone's middle (between its joint and its first child; at the
+    joint for end segments)."""
     child = [next((k for k, p in enumerate(skel.parents) if p == j), j) for j in range(len(skel.names))]
-    mass = np.array([mass_fraction(n) + (mass_fraction(n.replace("wrist", "hand")) if "wrist" in n else 0.0)
-                     for n in skel.names])
+    mass = np.array([mass_fraction(n) + sum(mass_fraction(h) for h, w in HANDS.items() if w == n) for n in skel.names])
     x = 0.5 * (pos + pos[:, child])
     a = np.gradient(np.gradient(x, 1.0 / FPS, axis=0), 1.0 / FPS, axis=0)
     load = mass[None] * (a[..., 1] + GRAVITY)  # (T, J) each segment's share of the vertical floor force
@@ -316,7 +315,6 @@ class Person:
         tau = np.arange(-int(5 * FPS / omega), int(5 * FPS / omega) + 1) / FPS
         kernel = np.exp(-omega * np.abs(tau))
         mid = convolve1d(cop, kernel / kernel.sum(), axis=0, mode="nearest")
-        self.pivot, self.pivot_kernel = cop, kernel / kernel.sum()  # for _balance()
         yaws = np.unwrap(self.foot_yaw, axis=1)
         yaw = gaussian_filter1d(yaws[0] + 0.5 * wrap(yaws[1] - yaws[0]), 3.0, mode="nearest")
         yaw = yaw + self.pelvis_tilt[:, 2]
@@ -345,7 +343,7 @@ class Person:
             self.angles[:, sk.index(f"{SIDES[s]}_elbow"), 1] += (
                 (-1 if s == LEFT else 1) * 0.6 * self.arm_swing * np.maximum(lead, 0)
             )
-        self._balance()
+        self._balance(cop, kernel / kernel.sum())
 
     def fk(self) -> tuple[np.ndarray, np.ndarray]:
         return forward_kinematics(self.skel, self.root_pos, self.root_rot, self.clipped())
@@ -419,8 +417,9 @@ class Person:
                 self.angles[:, hip + 3 * k] = ang
         return self.clipped()
 
-    def _balance(self) -> None:
-        """The pelvis moved over the ground until the whole body's zero-moment point is the pendulum's pivot.
+    def _balance(self, pivot: np.ndarray, kernel: np.ndarray) -> None:
+        """The pelvis moved over the ground until the whole body's zero-moment point is the pendulum's pivot (T, 3),
+        through prepare()'s pendulum `kernel`.
 
         prepare() moves the pelvis as an inverted pendulum on the stance foot, but the swinging leg, arms and
         trunk have momentum of their own: at lift-off a swing leg's push forward asked the floor for a centre of
@@ -437,9 +436,9 @@ class Person:
         for _ in range(BALANCE_ITERATIONS):
             self._solve_legs()
             pos, _ = self.fk()
-            err = zero_moment_point(self.skel, pos) - self.pivot
+            err = zero_moment_point(self.skel, pos) - pivot
             err[:, 1] = 0.0
-            shift = convolve1d(err, self.pivot_kernel, axis=0, mode="nearest")
+            shift = convolve1d(err, kernel, axis=0, mode="nearest")
             shift = shift - gaussian_filter1d(shift, BALANCE_SLOW_FRAMES, axis=0, mode="nearest")
             # a scripted stumble (push) asks for metres: beyond a few centimetres the legs would leave the floor
             shift *= np.minimum(1.0, MAX_BALANCE_SHIFT / np.maximum(np.linalg.norm(shift, axis=-1), 1e-9))[:, None]
