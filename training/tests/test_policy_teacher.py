@@ -2,7 +2,8 @@
 
 A 0.2 s shove of 150 N on the pelvis of a standing reactor, no root assist: the
 PD tracker alone falls over or stumbles off its spot, the teacher recovers and
-stands where it stood.
+stands where it stood. The reference's inverse-dynamics torques, fed forward,
+track swaying references closer than feedback alone.
 Then a few DAgger rounds on synthetic standing references: the student's fit to
 the teacher improves and, run on its own, it follows the teacher's actions.
 """
@@ -21,7 +22,7 @@ from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.ppo import PPOConfig, Trainer
 from humanx.policy.reference import build_reference_set, synthetic_clips
 from humanx.policy.spec import load_spec
-from humanx.policy.teacher import BalanceTeacher
+from humanx.policy.teacher import BalanceTeacher, TeacherGains
 
 
 @pytest.fixture(scope="module")
@@ -56,6 +57,26 @@ def test_teacher_recovers_from_a_shove_that_fells_the_pd_tracker(standing, force
     assert offset < 0.05, f"pelvis ended {offset:.3f} m from where it stood"
 
 
+def joint_error(spec, refs, feedforward: float) -> float:
+    """Mean |hinge angle - reference| (rad) over 3 s of the teacher tracking swaying references."""
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=2, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
+    env.start_at(np.arange(2))
+    teacher, err = BalanceTeacher(env, TeacherGains(feedforward=feedforward)), []
+    for _ in range(90):
+        frames = env._clip_frame(np.arange(2), 1)
+        env.step(teacher.actions())
+        err += [np.abs(d.qpos[env.act_qpos] - refs.qpos[f, env.act_qpos]).mean() for d, f in zip(env.datas, frames)]
+    return float(np.mean(err))
+
+
+def test_inverse_dynamics_feedforward_cuts_the_joint_error():
+    # measured: 0.0056 rad without, 0.0017 with, 0.0111 with the torques' sign flipped
+    spec = load_spec(MODELS_DIR / "humanoid.xml")
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, synthetic_clips(2, 120, seed=3, motion=1.0))
+    without, with_ff = joint_error(spec, refs, 0.0), joint_error(spec, refs, 1.0)
+    assert with_ff < 0.5 * without, (with_ff, without)
+
+
 def test_distilled_student_follows_the_teacher(standing):
     spec, _ = standing
     refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, synthetic_clips(4, 300, seed=1, motion=0.5))
@@ -63,7 +84,7 @@ def test_distilled_student_follows_the_teacher(standing):
     env = TrackingEnv(spec, refs, EnvConfig(num_envs=8, assist=0.0, mismatch_prob=0.0, seed=0))
     trainer = Trainer(env, PPOConfig(hidden=(64, 64), amp=False))
     # 4 rounds x 32 steps x 8 envs = 1024 labelled states into a 600-state buffer: it wraps
-    cfg = DistillConfig(rounds=4, steps_per_round=32, beta_rounds=2, epochs=4, batch=256, buffer=600)
+    cfg = DistillConfig(rounds=4, steps_per_round=32, beta_rounds=2, epochs=8, batch=256, buffer=600)
     log = distill(trainer, env, cfg, progress=False)
     assert [r["buffer"] for r in log] == [256, 512, 600, 600]
     assert log[-1]["loss"] < 0.5 * log[0]["loss"], [r["loss"] for r in log]

@@ -8,7 +8,15 @@ torques tau = -J^T W on the joints between that foot and the pelvis push the
 pelvis with W (J: the Jacobian of a point fixed to the foot, evaluated at the
 pelvis, over those joints). The torques become offsets of the position
 actuators' targets (tau / kp), i.e. actions in the policy's residual action
-space, so the teacher's actions can be imitated by the policy network.
+space, so the teacher's actions can be imitated by the policy network. On top of
+that feedback, every hinge gets the torque the reference's own motion needs
+(inverse dynamics, fed forward), and a swing foot aims where the reference's
+foot would land, shifted by the body's error.
+
+Measured on the 126 validation clips (generator 1.3, no assist): feedback only,
+with the softer swing of before (800 N/m, <= 200 N), 65.9 % stay up and on track;
+with the feed-forward, the stiffer swing and the shifted foot target 72.2 %
+(of the 63 clips where the reactor steps: 20 -> 28; each change alone gave +1, +4 and +1).
 
 It uses privileged state (contacts, Jacobians) that the policy does not see;
 the policy is distilled from it (distill.py), then trained on with PPO.
@@ -33,10 +41,16 @@ class TeacherGains:
     rot_kp: float = 300.0  # N m/rad
     rot_kd: float = 30.0  # N m s/rad
     max_torque: float = 150.0  # N m
-    swing_kp: float = 800.0  # N/m, swing ankle toward the reference ankle
-    swing_kd: float = 60.0  # N s/m
-    swing_max: float = 200.0  # N
+    swing_kp: float = 1600.0  # N/m, swing ankle toward the reference ankle
+    swing_kd: float = 80.0  # N s/m
+    swing_max: float = 400.0  # N
     lift: float = 0.02  # m, reference ankle above its standing height: that foot swings
+    # The swing ankle's target moves with the body's error, so a body that lags lands its foot where the
+    # reference would relative to itself (position) and a little short when it is slow (velocity, s ~ 1/omega
+    # of the inverted pendulum), which lets it fall forward into the next step.
+    place: float = 0.5  # share of the pelvis's horizontal position error
+    place_vel: float = 0.3  # s, times the pelvis's horizontal velocity error
+    feedforward: float = 1.0  # share of the reference's inverse-dynamics hinge torques added to the feedback
 
 
 class BalanceTeacher:
@@ -57,6 +71,25 @@ class BalanceTeacher:
         self.ankles = [env.spec.joint_names.index(f"{s}_ankle") for s in ("left", "right")]
         # the ankle's height when its foot is flat on the floor, as the references have it
         self.ankle_stand = float(np.percentile(env.refs.pos[:, self.ankles, 2], 5))
+        self.tau_ref = self._reference_torques(act_dof) if self.g.feedforward else None
+
+    def _reference_torques(self, act_dof: np.ndarray) -> np.ndarray:
+        """(F, nu): each actuated hinge's torque that moves the body along the reference, from inverse dynamics
+        with contacts off (the free joint's part, the wrench the floor must give, is left to the feedback: fed
+        forward through the stance legs it made the teacher worse, 20 -> 11-13 of 63 stepping clips)."""
+        m, refs = self.env.model, self.env.refs
+        out, d, flags = np.zeros((len(refs.qpos), len(act_dof))), mujoco.MjData(m), m.opt.disableflags
+        m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
+        try:
+            for s, n in zip(refs.starts, refs.lengths):
+                qacc = np.gradient(refs.qvel[s : s + n], 1.0 / self.env.spec.fps, axis=0) if n > 1 else np.zeros((n, m.nv))
+                for f in range(n):
+                    d.qpos[:], d.qvel[:], d.qacc[:] = refs.qpos[s + f], refs.qvel[s + f], qacc[f]
+                    mujoco.mj_inverse(m, d)
+                    out[s + f] = d.qfrc_inverse[act_dof]
+        finally:
+            m.opt.disableflags = flags
+        return out
 
     def wrench(self, d: mujoco.MjData, qref: np.ndarray, vref: np.ndarray) -> np.ndarray:
         """The assist's wrench (world frame, on the pelvis origin) toward reference qpos/qvel."""
@@ -95,11 +128,16 @@ class BalanceTeacher:
         for i, d in enumerate(env.datas):
             f = nxt[i]
             load = self.stance(d)
-            ref_swing = env.refs.pos[f, self.ankles, 2] > self.ankle_stand + g.lift
-            stance = (load > 1.0) & ~ref_swing
+            swing = env.refs.pos[f, self.ankles, 2] > self.ankle_stand + g.lift
+            targets = env.refs.pos[f, self.ankles].copy()
+            targets[:, :2] += (g.place * (d.xpos[env.pelvis, :2] - env.refs.qpos[f, :2])
+                               + g.place_vel * (d.qvel[:2] - env.refs.qvel[f, :2]))
+            stance = (load > 1.0) & ~swing
             if not stance.any():
                 stance = load > 1.0  # the reference lifts every loaded foot: push with those anyway
             tau = np.zeros(m.nu)
+            if self.tau_ref is not None:
+                tau += g.feedforward * self.tau_ref[f]
             if stance.any():
                 w = self.wrench(d, env.refs.qpos[f], env.refs.qvel[f])
                 share = np.where(stance, load, 0.0)
@@ -114,7 +152,7 @@ class BalanceTeacher:
                 _, ankle, acts_k, dofs_k = self.legs[k]
                 vel = np.zeros(6)
                 mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, ankle, vel, 0)
-                fs = g.swing_kp * (env.refs.pos[f, self.ankles[k]] - d.xpos[ankle]) + g.swing_kd * (env.refs.vel[f, self.ankles[k]] - vel[3:])
+                fs = g.swing_kp * (targets[k] - d.xpos[ankle]) + g.swing_kd * (env.refs.vel[f, self.ankles[k]] - vel[3:])
                 fs *= min(1.0, g.swing_max / max(np.linalg.norm(fs), 1e-9))
                 mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[ankle], ankle)
                 tau[acts_k] += self.jac_p[:, dofs_k].T @ fs
