@@ -2,8 +2,9 @@
 
 A few states of `TrackingEnv` (procedural test clips, some random control steps
 in): the model's qpos/qvel, the reference's next K qpos frames, the actor's
-key-joint window, the observation `TrackingEnv.observe` builds from them and the
-actions the given policy.onnx answers -> tests/integration/policy-parity.fixture.json.
+key-joint window, the observation `TrackingEnv.observe` builds from them, the
+actions the given policy.onnx answers and the PD targets they make (the policy's
+sidecar decides the base: `PolicySpec.pd_base`) -> tests/integration/policy-parity.fixture.json.
 The browser test loads the same state into MuJoCo WASM, rebuilds the observation
 with workers/physics/policy.ts and runs policy.onnx in onnxruntime-web.
 
@@ -27,6 +28,7 @@ import onnxruntime as ort
 
 from humanx.data.clip import load_clips
 from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.evaluate import policy_spec
 from humanx.policy.obs import self_features
 from humanx.policy.reference import build_reference_set
 from humanx.policy.spec import load_spec
@@ -55,6 +57,7 @@ def main() -> None:
     env.feat[:] = self_features(st["pos"], st["rot"], st["vel"], st["angvel"])
     obs = env.observe()
 
+    trained = policy_spec(Path(spec.xml_path), Path(args.policy))  # the action mapping the policy was trained with
     sess = ort.InferenceSession(args.policy, providers=["CPUExecutionProvider"])
     actions = np.concatenate([sess.run(None, {sess.get_inputs()[0].name: o[None]})[0] for o in obs])
     states = []
@@ -66,6 +69,7 @@ def main() -> None:
             "actor_real": env.real_hist[i][:, env.key].tolist(),  # T x key x 3, Z-up, oldest first
             "actor_plan": refs.actor[[int(env._clip_frame(np.array([i]), o)[0]) for o in range(-spec.actor_window + 1, 1)]][:, env.key].tolist(),
             "obs": obs[i].tolist(), "actions": actions[i].tolist(),
+            "ctrl": trained.actions_to_ctrl(actions[i], trained.pd_base(*refs.qpos[fut[:2]][:, env.act_qpos])).tolist(),
         })
     fixture = {
         "about": "scripts/make-policy-fixture.py: TrackingEnv states (mj_forward-ed), their observation and policy.onnx's "
@@ -73,6 +77,7 @@ def main() -> None:
         "policy_sha256": hashlib.sha256(Path(args.policy).read_bytes()).hexdigest(),
         "model_sha256": hashlib.sha256(Path(spec.xml_path).read_bytes()).hexdigest(),
         "root_qpos": int(model.jnt_qposadr[model.joint("root").id]),
+        "lead_max": trained.lead_max,
         "states": states,
     }
     Path(args.out).write_text(json.dumps(fixture) + "\n")

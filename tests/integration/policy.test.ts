@@ -1,8 +1,8 @@
 // The tracking policy in the page computes what training computed: from the same MuJoCo state,
 // reference frames and actor window, the physics worker's observation (workers/physics/policy.ts
 // over MuJoCo WASM, reference joints through its scratch-data kinematics) equals
-// TrackingEnv.observe, and policy.onnx in onnxruntime-web answers the same actions as native
-// onnxruntime. Fixture: python scripts/make-policy-fixture.py (rerun after every policy export).
+// TrackingEnv.observe, policy.onnx in onnxruntime-web answers the same actions as native
+// onnxruntime, and the actions make the same PD targets. Fixture: python scripts/make-policy-fixture.py (rerun after every policy export).
 import { createHash } from 'node:crypto';
 import { readFileSync } from 'node:fs';
 import { resolve } from 'node:path';
@@ -66,6 +66,15 @@ describe('policy observation and actions = training', () => {
     expect(maxDiff(obs, st.obs)).toBeLessThan(1e-4);
     const a = await policy.act(obs);
     expect(maxDiff(a, st.actions)).toBeLessThan(1e-4);
+    // the PD targets those actions make: residuals on the reference's next angles, led by its velocity
+    const ctrl = new Float64Array(a.length), unled = new Float64Array(a.length);
+    sim.policyControls(st.actions, ctrl);
+    expect(maxDiff(ctrl, st.ctrl)).toBeLessThan(1e-9);
+    const cap = spec.leadMax;
+    spec.leadMax = 0;
+    sim.policyControls(st.actions, unled);
+    spec.leadMax = cap;
+    if (fx.lead_max > 0) expect(maxDiff(ctrl, unled), 'the lead moves some target').toBeGreaterThan(1e-3);
     // a different state gives a different observation: the comparison above can fail
     expect(maxDiff(obs, fx.states[(i + 1) % 3].obs)).toBeGreaterThan(0.05);
   });

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import mujoco
@@ -86,6 +87,19 @@ def test_actions_are_clipped_residuals_on_the_given_base(spec):
     assert np.allclose(np.delete(one, 5), np.delete(base, 5))
     big = spec.actions_to_ctrl(np.full(63, 100.0), base)
     assert np.allclose(big, spec.ctrl_range[:, 1])
+
+
+def test_the_base_leads_a_moving_reference_by_kd_over_kp_times_its_velocity_capped(spec):
+    q = spec.default_target
+    assert np.array_equal(spec.pd_base(q, q), q)  # a still reference is its own target
+    step = np.zeros_like(q)
+    step[3], step[4] = 0.01, 1.0  # 0.3 rad/s, and a 30 rad/s jump
+    led = spec.pd_base(q, q + step)
+    assert led[3] - q[3] == pytest.approx(spec.kd[3] / spec.kp[3] * 0.01 * spec.fps)
+    assert led[4] - q[4] == pytest.approx(spec.lead_max)
+    assert np.array_equal(np.delete(led, [3, 4]), np.delete(q, [3, 4]))
+    unled = dataclasses.replace(spec, lead_max=0.0)  # a policy from before the lead (no lead_max in its sidecar)
+    assert np.array_equal(unled.pd_base(q, q + step), q)
 
 
 # --- rewards -------------------------------------------------------------------

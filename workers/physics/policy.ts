@@ -32,6 +32,8 @@ export interface PolicySpec {
   /** skeleton joint index of each key joint of ŷ / y_real */
   keyJoints: Int32Array;
   actionScale: number;
+  /** rad: the base's lead on the reference, kd/kp × its velocity, is capped at this (0: no lead; older policies) */
+  leadMax: number;
   /** per action (= MuJoCo actuator id): its ctrl range */
   ctrlLow: Float64Array;
   ctrlHigh: Float64Array;
@@ -85,6 +87,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
     actorWindow: o.actor_window,
     keyJoints: Int32Array.from(key),
     actionScale: a.scale,
+    leadMax: a.lead_max ?? 0,
     ctrlLow: Float64Array.from(range, (r) => r[0]),
     ctrlHigh: Float64Array.from(range, (r) => r[1]),
     layout: layout.map(({ name, start, stop }) => ({ name, start, stop })),
@@ -96,6 +99,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
   if (spec.obsSize !== expect || layout[layout.length - 1].stop !== expect)
     fail(`observation size ${spec.obsSize} does not fit ${J} joints, ${K} reference frames, ${T} × ${nk} actor joints (${expect})`);
   if (!(spec.actionScale > 0)) fail('action scale must be positive');
+  if (typeof spec.leadMax !== 'number' || !(spec.leadMax >= 0)) fail('action lead_max must be a number >= 0');
   if (!(spec.fallHeight > 0)) fail('no fall line (fall_head_fraction × height)');
   return spec;
 }

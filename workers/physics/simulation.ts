@@ -115,6 +115,8 @@ export class Simulation {
   private readonly target: Float64Array;
   /** the reference at the start of this control step, for its velocity */
   private readonly targetBefore: Float64Array;
+  /** the reference one control step after `target` (held at the queue's end): the policy's lead */
+  private readonly targetAfter: Float64Array;
   /** the reference root's velocity over this control step (MuJoCo frame), what the assist's damper tracks */
   private readonly refVel: Vec3 = [0, 0, 0];
   private hasReference = false;
@@ -166,6 +168,7 @@ export class Simulation {
     this.refSize = referenceFrameSize(s.nHinges);
     this.target = new Float64Array(this.refSize);
     this.targetBefore = new Float64Array(this.refSize);
+    this.targetAfter = new Float64Array(this.refSize);
     this.actor = new Float64Array(s.nBodies * POSE);
 
     const root = id(OBJ.mjOBJ_JOINT.value, 'root', 'free joint');
@@ -345,11 +348,7 @@ export class Simulation {
   finishStep(actions: ArrayLike<number> | null, reset?: string): StepResult {
     const d = this.data;
     if (actions && this.policy) {
-      const sp = this.policy.spec;
-      for (let a = 0; a < this.model.nu; a++) {
-        const u = this.target[7 + this.actHinge[a]] + sp.actionScale * actions[a];
-        d.ctrl[a] = Math.min(sp.ctrlHigh[a], Math.max(sp.ctrlLow[a], Number.isFinite(u) ? u : this.target[7 + this.actHinge[a]]));
-      }
+      this.policyControls(actions, d.ctrl);
     } else {
       // Position actuators with joint damping pull toward q_ref but brake on q̇, so a moving
       // reference is followed kd/kp late (0.1 s here): a swing foot landed 0.3 m short of its
@@ -389,6 +388,22 @@ export class Simulation {
   }
 
   /* ------------------------------------------------------------ policy */
+
+  /**
+   * The policy's PD targets into out (one per actuator): its actions as residuals on the reference's
+   * next angles q, led by kd/kp × the reference's velocity out of q (capped at the sidecar's lead_max),
+   * as training/humanx/policy/spec.py's pd_base. A non-finite action leaves the base.
+   */
+  policyControls(actions: ArrayLike<number>, out: { [a: number]: number }): void {
+    const sp = this.policy!.spec, T = this.target, A = this.targetAfter, cap = sp.leadMax;
+    const perS = cap > 0 && this.hasReference ? 1 / this.controlDt : 0;
+    for (let a = 0; a < this.model.nu; a++) {
+      const h = 7 + this.actHinge[a], lead = this.pdLead[this.actHinge[a]] * perS * (A[h] - T[h]);
+      const base = T[h] + Math.max(-cap, Math.min(cap, lead));
+      const u = base + sp.actionScale * actions[a];
+      out[a] = Math.min(sp.ctrlHigh[a], Math.max(sp.ctrlLow[a], Number.isFinite(u) ? u : base));
+    }
+  }
 
   /** Lets a tracking policy drive finishStep; its inputs are kept from the next beginStep on. */
   attachPolicy(spec: PolicySpec): void {
@@ -729,6 +744,7 @@ export class Simulation {
     const fps = this.skeleton.fps, n = this.ref.length / this.refSize, T = this.target, sz = this.refSize;
     const t = this.simTime + this.controlDt, u = (t - this.refT0) * fps;
     this.hasReference = this.sampleReference(t, T);
+    if (this.hasReference) this.sampleReference(t + this.controlDt, this.targetAfter, true);
     const B = this.targetBefore, v = this.refVel;
     if (this.hasReference && this.sampleReference(this.simTime, B, true)) {
       const dp = [0, 1, 2].map((i) => (T[i] - B[i]) / this.controlDt);

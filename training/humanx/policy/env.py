@@ -220,7 +220,8 @@ class TrackingEnv:
         """Returns obs, reward, terminated, timed_out, reward terms; done envs are already reset."""
         n, env, spec = self.cfg.num_envs, np.arange(self.cfg.num_envs), self.spec
         nxt = self._clip_frame(env, 1)
-        ctrl = spec.actions_to_ctrl(actions, self.refs.qpos[nxt][:, self.act_qpos])
+        q_next, q_after = (self.refs.qpos[f][:, self.act_qpos] for f in (nxt, self._clip_frame(env, 2)))
+        ctrl = spec.actions_to_ctrl(actions, spec.pd_base(q_next, q_after))
         real = self._real_actor(env, nxt)
         self.real_hist = np.concatenate([self.real_hist[:, 1:], real[:, None]], 1)
         self._set_actor(env, real)

@@ -98,8 +98,9 @@ def policy_spec(xml: Path, onnx_path: Path) -> PolicySpec:
     try:
         d = json.loads(sidecar.read_text())
         obs, act = d["observation"], d["action"]
-        spec = load_spec(xml, action_scale=float(act["scale"]), ref_frames=int(obs["ref_frames"]),
-                         actor_window=int(obs["actor_window"]))
+        # a sidecar from before the lead (2026-12-18) has no lead_max: its base is the reference itself
+        spec = load_spec(xml, action_scale=float(act["scale"]), lead_max=float(act.get("lead_max", 0.0)),
+                         ref_frames=int(obs["ref_frames"]), actor_window=int(obs["actor_window"]))
         size, actuators = int(obs["size"]), list(act["actuators"])
         kp, ctrl_range = np.asarray(act["kp"], float), np.asarray(act["ctrl_range"], float)
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as e:

@@ -29,6 +29,11 @@ import numpy as np
 
 SPEC_VERSION = 1
 ACTION_SCALE = 0.5  # rad per unit action (a residual on the reference's targets)
+# rad: the PD target leads the reference by kd/kp times its velocity, at most this much (0: no lead). Position
+# servos with joint damping brake on q-dot, so a moving reference is followed kd/kp late; the lead makes the
+# torque kp (q_ref - q) + kd (q-dot_ref - q-dot). The teacher had it as a feed-forward torque the student could not
+# see (student MSE to the teacher 50x higher, 43.7 % of the test clips); in the base it is the same for both.
+LEAD_MAX = 0.5
 REF_FRAMES = 3  # future reactor reference frames x̂ observed (t+1 .. t+K)
 ACTOR_WINDOW = 4  # recent frames of ŷ and y_real observed; also T of Eq. 11
 FALL_HEAD_FRAC = 0.6  # fallen: head below this fraction of body height (training ends the episode, the page stands it up)
@@ -50,6 +55,7 @@ class PolicySpec:
     force_range: np.ndarray  # (nu, 2)
     default_target: np.ndarray  # (nu,) standing pose, from skeleton.json
     action_scale: float
+    lead_max: float  # rad, cap of the PD target's lead on the reference (0: the base is the reference itself)
     ref_frames: int
     actor_window: int
     actor_key_joints: tuple[str, ...]  # joints of ŷ / y_real observed (the interaction-field set)
@@ -65,8 +71,16 @@ class PolicySpec:
         """Size of the reactor's own-state block (the first entries; also the AMP state)."""
         return self.slices["body_angvel"].stop
 
+    def pd_base(self, q_next: np.ndarray, q_after: np.ndarray) -> np.ndarray:
+        """The PD targets the actions are residuals on (..., nu): the reference's joint angles at the next control
+        step, led by kd/kp times the reference's velocity out of it, toward the frame after (capped at lead_max)."""
+        if not self.lead_max:
+            return q_next
+        lead = (self.kd / self.kp) * (q_after - q_next) * self.fps
+        return q_next + np.clip(lead, -self.lead_max, self.lead_max)
+
     def actions_to_ctrl(self, actions: np.ndarray, base: np.ndarray) -> np.ndarray:
-        """PD targets from actions (..., nu) around `base` (..., nu): the reference's next joint angles."""
+        """PD targets from actions (..., nu) around `base` (..., nu): `pd_base` of the reference."""
         ctrl = base + self.action_scale * np.asarray(actions, dtype=np.float64)
         return np.clip(ctrl, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
 
@@ -88,6 +102,7 @@ def load_spec(
     xml_path: Path,
     skeleton_path: Path | None = None,
     action_scale: float = ACTION_SCALE,
+    lead_max: float = LEAD_MAX,
     ref_frames: int = REF_FRAMES,
     actor_window: int = ACTOR_WINDOW,
 ) -> PolicySpec:
@@ -145,6 +160,7 @@ def load_spec(
         force_range=model.actuator_forcerange.copy(),
         default_target=np.array(default),
         action_scale=float(action_scale),
+        lead_max=float(lead_max),
         ref_frames=ref_frames,
         actor_window=actor_window,
         actor_key_joints=key,
@@ -164,9 +180,11 @@ def spec_to_json(spec: PolicySpec) -> dict:
         "frame": "MuJoCo Z-up; local = pelvis heading frame (yaw only), origin at the pelvis",
         "action": {
             "meaning": "ctrl = clip(base + scale * action, ctrl_range), position-actuator targets (rad); base = the "
-                       "reference's joint angles at the next control step (the PD tracker's target), default_target "
+                       "reference's joint angles q at the next control step plus clip(kd / kp * (q_after - q) * control_hz, "
+                       "+-lead_max), q_after the reference's angles one step later (= q at its end); default_target "
                        "when there is no reference",
             "scale": spec.action_scale,
+            "lead_max": spec.lead_max,
             "actuators": list(spec.actuator_names),
             "default_target": spec.default_target.tolist(),
             "ctrl_range": spec.ctrl_range.tolist(),

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from .env import TrackingEnv
@@ -51,6 +52,7 @@ class TeacherGains:
     place: float = 0.5  # share of the pelvis's horizontal position error
     place_vel: float = 0.3  # s, times the pelvis's horizontal velocity error
     feedforward: float = 1.0  # share of the reference's inverse-dynamics hinge torques added to the feedback
+    smooth: float = 0.0  # frames: the reference's velocities smoothed (Gaussian sigma) before differencing
 
 
 class BalanceTeacher:
@@ -77,19 +79,24 @@ class BalanceTeacher:
         """(F, nu): each actuated hinge's torque that moves the body along the reference, from inverse dynamics
         with contacts off (the free joint's part, the wrench the floor must give, is left to the feedback: fed
         forward through the stance legs it made the teacher worse, 20 -> 11-13 of 63 stepping clips)."""
-        m, refs = self.env.model, self.env.refs
+        m, refs, g = self.env.model, self.env.refs, self.g
         out, d, flags = np.zeros((len(refs.qpos), len(act_dof))), mujoco.MjData(m), m.opt.disableflags
         m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
+        if self.env.spec.lead_max:  # the base's lead already gives the damping's share (spec.pd_base)
+            m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_DAMPER
         try:
             for s, n in zip(refs.starts, refs.lengths):
-                qacc = np.gradient(refs.qvel[s : s + n], 1.0 / self.env.spec.fps, axis=0) if n > 1 else np.zeros((n, m.nv))
+                qvel = gaussian_filter1d(refs.qvel[s : s + n], g.smooth, axis=0, mode="nearest") if g.smooth else refs.qvel[s : s + n]
+                qacc = np.gradient(qvel, 1.0 / self.env.spec.fps, axis=0) if n > 1 else np.zeros((n, m.nv))
                 for f in range(n):
-                    d.qpos[:], d.qvel[:], d.qacc[:] = refs.qpos[s + f], refs.qvel[s + f], qacc[f]
+                    d.qpos[:], d.qvel[:], d.qacc[:] = refs.qpos[s + f], qvel[f], qacc[f]
                     mujoco.mj_inverse(m, d)
                     out[s + f] = d.qfrc_inverse[act_dof]
         finally:
             m.opt.disableflags = flags
-        return out
+        # No actuator gives more. The planner roll-outs' angle flips asked for up to 120x that, and as labels
+        # those few frames dominated the student's loss.
+        return np.clip(out, self.env.spec.force_range[:, 0], self.env.spec.force_range[:, 1])
 
     def wrench(self, d: mujoco.MjData, qref: np.ndarray, vref: np.ndarray) -> np.ndarray:
         """The assist's wrench (world frame, on the pelvis origin) toward reference qpos/qvel."""
