@@ -151,3 +151,23 @@ def test_hold_last_pose_appends_still_frames():
         a, b = getattr(clip, k), getattr(held, k)
         assert (b[:30] == a).all() and (b[30:] == a[-1]).all(), k
     assert not (clip.positions[0] == clip.positions[-1]).all()  # the clip moves: the check above can fail
+
+
+def test_a_distillation_only_run_exports_a_sidecar_the_page_can_parse(tmp_path):
+    # iterations 0 (the shipped student): no PPO row to report, which once came out as NaN, not JSON
+    clips = tmp_path / "clips.npz"
+    save_clips(clips, synthetic_clips(2, 60, seed=3, motion=0.3))
+    cfg = json.loads((CONFIGS / "cpu.json").read_text())
+    cfg.update(num_envs=4, iterations=0, max_clips=0, standing_clips=0, hold_end=0, data=str(clips), extra_data=[],
+               out=str(tmp_path / "run"))
+    cfg["distill"] = {"rounds": 1, "steps_per_round": 4, "beta_rounds": 1, "batch": 16}
+    cfg["ppo"].update(hidden=[16, 16])
+    path = tmp_path / "distill.json"
+    path.write_text(json.dumps(cfg))
+    assert main(["train-policy", "--config", str(path), "--no-progress"]) == 0
+
+    def no_constants(name):
+        raise ValueError(f"{name} in policy.json")
+
+    training = json.loads((tmp_path / "run" / "policy.json").read_text(), parse_constant=no_constants)["training"]
+    assert training["iterations"] == 0 and training["final_success_rate"] is None

@@ -43,10 +43,11 @@ def export_policy(runner, spec: PolicySpec, out_dir: Path, record: dict | None =
         raise RuntimeError(f"exported policy differs from PyTorch by {err:.2e} (> {atol:.0e}); not written")
 
     onnx_path, json_path = out_dir / "policy.onnx", out_dir / "policy.json"
-    onnx_path.write_bytes(data)
     sidecar = spec_to_json(spec)
     sidecar["onnx"] = {"file": onnx_path.name, "input": "obs", "output": "actions", "ir_version": model.ir_version,
                        "max_abs_diff_vs_torch": err}
     sidecar["training"] = record or {}
-    json_path.write_text(json.dumps(sidecar, indent=1) + "\n")
+    text = json.dumps(sidecar, indent=1, allow_nan=False) + "\n"  # NaN is not JSON: the page could not read it
+    onnx_path.write_bytes(data)
+    json_path.write_text(text)
     return onnx_path, json_path

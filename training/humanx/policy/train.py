@@ -328,11 +328,12 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     if rows:
         plot_curves(log_path, out / "curves.png")
     last = rows[-1] if rows else {}  # no PPO iterations: the distilled policy as it is
+    final = lambda key: float(last[key]) if key in last else None  # noqa: E731
     record = {
         "task": TASK, "data": cfg.data, "clips": env.refs.clips, "iterations": runner.current_learning_iteration,
         "samples": int(last.get("samples", 0)), "seed": cfg.seed, "final_assist": float(last.get("assist", 0.0)),
-        "final_success_rate": float(last.get("success_rate", "nan")), "final_actor_noise": float(last.get("actor_noise", "nan")),
-        "final_mismatch_prob": float(last.get("mismatch_prob", "nan")), "config": asdict(cfg),
+        "final_success_rate": final("success_rate"), "final_actor_noise": final("actor_noise"),
+        "final_mismatch_prob": final("mismatch_prob"), "config": asdict(cfg),
     }
     if (out / "distill.csv").exists():
         record["distill"] = list(csv.DictReader(open(out / "distill.csv")))[-1]
