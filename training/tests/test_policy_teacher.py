@@ -70,11 +70,12 @@ def joint_error(spec, refs, feedforward: float) -> float:
 
 
 def test_inverse_dynamics_feedforward_cuts_the_joint_error():
-    # measured: 0.0056 rad without, 0.0017 with, 0.0111 with the torques' sign flipped
+    # measured (the PD base leading the reference, spec.pd_base): 0.0035 rad without, 0.0017 with, 0.0056 with the
+    # torques' sign flipped
     spec = load_spec(MODELS_DIR / "humanoid.xml")
     refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, synthetic_clips(2, 120, seed=3, motion=1.0))
     without, with_ff = joint_error(spec, refs, 0.0), joint_error(spec, refs, 1.0)
-    assert with_ff < 0.5 * without, (with_ff, without)
+    assert with_ff < 0.7 * without, (with_ff, without)
 
 
 def test_distilled_student_follows_the_teacher(standing):

@@ -17,6 +17,8 @@ Measured on the 126 validation clips (generator 1.3, no assist): feedback only,
 with the softer swing of before (800 N/m, <= 200 N), 65.9 % stay up and on track;
 with the feed-forward, the stiffer swing and the shifted foot target 72.2 %
 (of the 63 clips where the reactor steps: 20 -> 28; each change alone gave +1, +4 and +1).
+The same with the joint damping's share of the feed-forward moved into the policy's PD base
+(spec.pd_base), where the student sees it too: 72.2 %.
 
 It uses privileged state (contacts, Jacobians) that the policy does not see;
 the policy is distilled from it (distill.py), then trained on with PPO.
@@ -28,7 +30,6 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from .env import TrackingEnv
@@ -52,7 +53,6 @@ class TeacherGains:
     place: float = 0.5  # share of the pelvis's horizontal position error
     place_vel: float = 0.3  # s, times the pelvis's horizontal velocity error
     feedforward: float = 1.0  # share of the reference's inverse-dynamics hinge torques added to the feedback
-    smooth: float = 0.0  # frames: the reference's velocities smoothed (Gaussian sigma) before differencing
 
 
 class BalanceTeacher:
@@ -79,17 +79,16 @@ class BalanceTeacher:
         """(F, nu): each actuated hinge's torque that moves the body along the reference, from inverse dynamics
         with contacts off (the free joint's part, the wrench the floor must give, is left to the feedback: fed
         forward through the stance legs it made the teacher worse, 20 -> 11-13 of 63 stepping clips)."""
-        m, refs, g = self.env.model, self.env.refs, self.g
+        m, refs = self.env.model, self.env.refs
         out, d, flags = np.zeros((len(refs.qpos), len(act_dof))), mujoco.MjData(m), m.opt.disableflags
         m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
         if self.env.spec.lead_max:  # the base's lead already gives the damping's share (spec.pd_base)
             m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_DAMPER
         try:
             for s, n in zip(refs.starts, refs.lengths):
-                qvel = gaussian_filter1d(refs.qvel[s : s + n], g.smooth, axis=0, mode="nearest") if g.smooth else refs.qvel[s : s + n]
-                qacc = np.gradient(qvel, 1.0 / self.env.spec.fps, axis=0) if n > 1 else np.zeros((n, m.nv))
+                qacc = np.gradient(refs.qvel[s : s + n], 1.0 / self.env.spec.fps, axis=0) if n > 1 else np.zeros((n, m.nv))
                 for f in range(n):
-                    d.qpos[:], d.qvel[:], d.qacc[:] = refs.qpos[s + f], qvel[f], qacc[f]
+                    d.qpos[:], d.qvel[:], d.qacc[:] = refs.qpos[s + f], refs.qvel[s + f], qacc[f]
                     mujoco.mj_inverse(m, d)
                     out[s + f] = d.qfrc_inverse[act_dof]
         finally:

@@ -328,12 +328,11 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     if rows:
         plot_curves(log_path, out / "curves.png")
     last = rows[-1] if rows else {}  # no PPO iterations: the distilled policy as it is
-    final = lambda key: float(last[key]) if key in last else None  # noqa: E731
     record = {
         "task": TASK, "data": cfg.data, "clips": env.refs.clips, "iterations": runner.current_learning_iteration,
         "samples": int(last.get("samples", 0)), "seed": cfg.seed, "final_assist": float(last.get("assist", 0.0)),
-        "final_success_rate": final("success_rate"), "final_actor_noise": final("actor_noise"),
-        "final_mismatch_prob": final("mismatch_prob"), "config": asdict(cfg),
+        "final_success_rate": _final(last, "success_rate"), "final_actor_noise": _final(last, "actor_noise"),
+        "final_mismatch_prob": _final(last, "mismatch_prob"), "config": asdict(cfg),
     }
     if (out / "distill.csv").exists():
         record["distill"] = list(csv.DictReader(open(out / "distill.csv")))[-1]
@@ -361,9 +360,14 @@ def export_run(run: Path, out: Path) -> tuple[Path, Path]:
         "iterations": trainer.runner.current_learning_iteration, "of_iterations": cfg.iterations,
         "samples": int(last.get("samples", 0)), "seed": cfg.seed,
         "final_assist": float(infos["schedule"]["level"]),
-        "final_success_rate": float(last.get("success_rate", "nan")), "config": asdict(cfg),
+        "final_success_rate": _final(last, "success_rate"), "config": asdict(cfg),
     }
     return export_policy(trainer.runner, spec, out, record)
+
+
+def _final(last_row: dict, key: str) -> float | None:
+    """A value of the last PPO log row; None without PPO iterations (NaN would not be JSON)."""
+    return float(last_row[key]) if key in last_row else None
 
 
 def plot_distill(csv_path: Path, png: Path) -> None:
