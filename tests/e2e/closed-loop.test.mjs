@@ -62,7 +62,7 @@ function trace(page, { seconds = Infinity, clipTail = null } = {}) {
       // and how close its wrists come to the actor's right wrist now: tells a plan that did not reach from a body that did not follow
       const aw = s.actor.joints[J.right_wrist];
       const planHand = plan ? Math.min(...plan.reactor.flatMap((f) => [f[J.left_wrist], f[J.right_wrist]].map((w) => Math.hypot(w[0] - aw[0], w[1] - aw[1], w[2] - aw[2])))) : null;
-      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, planHand, assist: s.tracker.assistForce, touch: s.contacts.reactorActor });
+      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, planHand, assist: s.tracker.assistForce, touch: s.contacts.reactorActor, clip: s.clip ? s.clip.time : null, source: s.actorSource });
       if (clipTail !== null && clipEnd === null && (!s.clip || s.clip.done)) clipEnd = s.simTime;
       if (s.simTime - t0 >= seconds || (clipEnd !== null && s.simTime - clipEnd >= clipTail)) return out;
     }
@@ -172,8 +172,16 @@ async function waveBack(page) {
   const planAbove = Math.max(...tr.map((f) => f.planAbove ?? -Infinity));
   console.log(`wave back: highest reactor wrist ${above >= 0 ? 'above' : 'below'} its head by ${Math.abs(above).toFixed(3)} m (in the plans: ${planAbove.toFixed(3)} m; the actor's: ${actorAbove.toFixed(3)} m); plans ${tr.at(-1).plans - tr[0].plans}`);
   await page.screenshot({ path: join(ARTIFACTS, 'closed-loop-wave.png') });
-  assert.ok(actorAbove > 0, 'the actor clip must wave above its head');
+  // The clip's wave (wrists above the head for 1.8 s of its 4.7) is what the reactor answers: a trace that did not
+  // see it (seen once in CI: the actor's wrists 0.683 m below its head throughout, 21 plans) tested nothing,
+  // so it says what the actor did instead and counts as a failed try.
+  const played = tr.filter((f) => f.clip !== null).map((f) => f.clip);
+  const gaps = played.slice(1).map((t, i) => t - played[i]);
   const failures = [];
+  if (!(actorAbove > 0)) {
+    failures.push(`the actor clip did not wave above its head (its wrists ${(-actorAbove).toFixed(3)} m below it; clip time seen ${played.length ? `${played[0].toFixed(2)}–${played.at(-1).toFixed(2)} s, largest step ${Math.max(0, ...gaps).toFixed(2)} s` : 'never'}; actor sources ${[...new Set(tr.map((f) => f.source))]})`);
+    return failures;
+  }
   if (tr.at(-1).resets !== s0.resetCount) failures.push('the reactor fell or was reset');
   if (!(above > 0)) failures.push(`the reactor's wrists stayed ${(-above).toFixed(3)} m below its head`);
   return failures;

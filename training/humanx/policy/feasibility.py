@@ -15,6 +15,8 @@ CoP 0.1-0.37 m outside it on single frames at lift-off and landing.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import mujoco
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -52,33 +54,44 @@ def distance_outside(points: np.ndarray, p: np.ndarray) -> float:
     return float(np.min(np.linalg.norm(rel - t[:, None] * edge, axis=1)))
 
 
+def inverse_frames(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray, fps: float,
+                   disable: int = mujoco.mjtDisableBit.mjDSBL_CONTACT) -> Iterator[tuple[int, mujoco.MjData]]:
+    """Each frame of one clip after `mj_inverse` with `disable` switched off (contacts, by default): yields (frame,
+    data), where `data.qfrc_inverse` is what the joints and the free joint must supply to move exactly so.
+    Accelerations are central differences of qvel (one-sided at the ends, zero for a single frame)."""
+    flags = model.opt.disableflags
+    model.opt.disableflags = flags | disable
+    d = mujoco.MjData(model)
+    qacc = np.gradient(qvel, 1.0 / fps, axis=0) if len(qvel) > 1 else np.zeros_like(qvel)
+    try:
+        for f in range(len(qpos)):
+            d.qpos[:], d.qvel[:], d.qacc[:] = qpos[f], qvel[f], qacc[f]
+            mujoco.mj_inverse(model, d)
+            yield f, d
+    finally:
+        model.opt.disableflags = flags
+
+
 def cop_outside_support(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray, fps: float) -> np.ndarray:
     """(T,) m: how far the CoP that the reference asks for lies outside its feet's support polygon (0 = feasible;
     inf where it would need the floor to pull or no foot touches it). End frames (one-sided differences) are 0."""
-    opt_flags = model.opt.disableflags
-    model.opt.disableflags = opt_flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
-    d = mujoco.MjData(model)
     pelvis = model.body("pelvis").id
     geoms = _foot_geoms(model)
-    qacc = np.gradient(qvel, 1.0 / fps, axis=0)
     out = np.zeros(len(qpos))
-    try:
-        for f in range(1, len(qpos) - 1):
-            d.qpos[:], d.qvel[:], d.qacc[:] = qpos[f], qvel[f], qacc[f]
-            mujoco.mj_inverse(model, d)
-            force = d.qfrc_inverse[:3]  # free joint: world force, then body-frame torque at the pelvis
-            torque = d.xmat[pelvis].reshape(3, 3) @ d.qfrc_inverse[3:6]
-            if force[2] <= 0:
-                out[f] = np.inf
-                continue
-            ground = np.array([d.xpos[pelvis, 0], d.xpos[pelvis, 1], 0.0])
-            moment = torque + np.cross(d.xpos[pelvis] - ground, force)
-            cop = ground[:2] + np.array([-moment[1], moment[0]]) / force[2]
-            corners = np.concatenate([d.geom_xpos[g] + (_CORNERS * model.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T
-                                      for g in geoms])
-            out[f] = distance_outside(corners[corners[:, 2] < FLOOR_TOLERANCE, :2], cop)
-    finally:
-        model.opt.disableflags = opt_flags
+    for f, d in inverse_frames(model, qpos, qvel, fps):
+        if f == 0 or f == len(qpos) - 1:
+            continue
+        force = d.qfrc_inverse[:3]  # free joint: world force, then body-frame torque at the pelvis
+        torque = d.xmat[pelvis].reshape(3, 3) @ d.qfrc_inverse[3:6]
+        if force[2] <= 0:
+            out[f] = np.inf
+            continue
+        ground = np.array([d.xpos[pelvis, 0], d.xpos[pelvis, 1], 0.0])
+        moment = torque + np.cross(d.xpos[pelvis] - ground, force)
+        cop = ground[:2] + np.array([-moment[1], moment[0]]) / force[2]
+        corners = np.concatenate([d.geom_xpos[g] + (_CORNERS * model.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T
+                                  for g in geoms])
+        out[f] = distance_outside(corners[corners[:, 2] < FLOOR_TOLERANCE, :2], cop)
     return out
 
 

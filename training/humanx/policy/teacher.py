@@ -33,6 +33,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .env import TrackingEnv
+from .feasibility import inverse_frames
 
 
 @dataclass
@@ -80,19 +81,13 @@ class BalanceTeacher:
         with contacts off (the free joint's part, the wrench the floor must give, is left to the feedback: fed
         forward through the stance legs it made the teacher worse, 20 -> 11-13 of 63 stepping clips)."""
         m, refs = self.env.model, self.env.refs
-        out, d, flags = np.zeros((len(refs.qpos), len(act_dof))), mujoco.MjData(m), m.opt.disableflags
-        m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
+        out = np.zeros((len(refs.qpos), len(act_dof)))
+        disable = mujoco.mjtDisableBit.mjDSBL_CONTACT
         if self.env.spec.lead_max:  # the base's lead already gives the damping's share (spec.pd_base)
-            m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_DAMPER
-        try:
-            for s, n in zip(refs.starts, refs.lengths):
-                qacc = np.gradient(refs.qvel[s : s + n], 1.0 / self.env.spec.fps, axis=0) if n > 1 else np.zeros((n, m.nv))
-                for f in range(n):
-                    d.qpos[:], d.qvel[:], d.qacc[:] = refs.qpos[s + f], refs.qvel[s + f], qacc[f]
-                    mujoco.mj_inverse(m, d)
-                    out[s + f] = d.qfrc_inverse[act_dof]
-        finally:
-            m.opt.disableflags = flags
+            disable |= mujoco.mjtDisableBit.mjDSBL_DAMPER
+        for s, n in zip(refs.starts, refs.lengths):
+            for f, d in inverse_frames(m, refs.qpos[s : s + n], refs.qvel[s : s + n], self.env.spec.fps, disable):
+                out[s + f] = d.qfrc_inverse[act_dof]
         # No actuator gives more. The planner roll-outs' angle flips asked for up to 120x that, and as labels
         # those few frames dominated the student's loss.
         return np.clip(out, self.env.spec.force_range[:, 0], self.env.spec.force_range[:, 1])
