@@ -80,7 +80,8 @@ test('with the policy and no assist the reactor stays upright through 60 s of pu
     const h = window.humanx, steps = script.map(([t, f]) => [t, new Function('h', `return (${f})(h)`)]);
     const s0 = h.state(), t0 = s0.simTime, resets0 = s0.resetCount;
     let next = 0, minHead = Infinity, maxAssist = 0, notPolicy = 0, frames = 0, contact = 0, nonFinite = 0, maxPush = 0;
-    const p0 = s0.reactor.joints[0];
+    let resets = resets0;
+    const p0 = s0.reactor.joints[0], resetAt = [];
     for (;;) {
       await new Promise((res) => requestAnimationFrame(res));
       const s = h.state(), t = s.simTime - t0;
@@ -93,15 +94,19 @@ test('with the policy and no assist the reactor stays upright through 60 s of pu
       if (s.contacts.reactorActor > 0) contact++;
       const p = s.reactor.joints[0];
       maxPush = Math.max(maxPush, Math.hypot(p[0] - p0[0], p[2] - p0[2]));
+      // when it fell, and what the actor was doing then (the script step last started)
+      if (s.resetCount !== resets) resetAt.push(`${t.toFixed(1)} s (after "${script[next - 1]?.[1].replace(/^\(h\) => h\./, '')}")`);
+      resets = s.resetCount;
       if (t >= seconds) {
         return { frames, minHead, maxAssist, notPolicy, contact, nonFinite, maxPush, resets: s.resetCount - resets0,
-          notices: s.notices, plans: s.planner.plansMade, simTime: t };
+          notices: s.notices, plans: s.planner.plansMade, simTime: t, resetAt };
       }
     }
   }, { script: SCRIPT.map(([t, f]) => [t, f.toString()]), seconds: PUPPET_S });
   console.log(`policy, ${r.simTime.toFixed(1)} s sim, ${r.frames} frames: lowest head ${r.minHead.toFixed(2)} m (fall line ${fallLine.toFixed(2)}), `
     + `resets ${r.resets}, contact frames ${r.contact}, reactor moved up to ${r.maxPush.toFixed(2)} m, plans ${r.plans}, `
-    + `assist force max ${r.maxAssist.toFixed(1)} N, frames not on the policy ${r.notPolicy}, non-finite ${r.nonFinite}`);
+    + `assist force max ${r.maxAssist.toFixed(1)} N, frames not on the policy ${r.notPolicy}, non-finite ${r.nonFinite}`
+    + (r.resetAt.length ? `; reset at ${r.resetAt.join(', ')}` : ''));
   assert.equal(r.nonFinite, 0, 'a NaN reached the renderer');
   assert.equal(r.maxAssist, 0, 'the root assist was used');
   assert.equal(r.notPolicy, 0, 'the policy stopped driving');

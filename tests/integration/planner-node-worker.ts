@@ -25,7 +25,10 @@ export function plannerWorkerBundle(root = REPO): Promise<string> {
     await build({
       entryPoints: [join(root, 'workers/planner/worker.ts')], bundle: true, format: 'esm', platform: 'node', target: 'node20',
       outfile, logLevel: 'error', banner: { js: SHIM },
-      plugins: [{ name: 'ort-external', setup: (b) => b.onResolve({ filter: /^onnxruntime-web$/ }, () => ({ path: ortUrl, external: true })) }],
+      plugins: [{ name: 'ort-external', setup: (b) => {
+        b.onResolve({ filter: /^onnxruntime-web$/ }, () => ({ path: ortUrl, external: true }));
+        b.onResolve({ filter: /^onnxruntime-web\/webgpu$/ }, (a) => ({ path: a.path, external: true })); // never loaded in Node
+      } }],
     });
     return outfile;
   })();

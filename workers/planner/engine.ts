@@ -8,7 +8,7 @@
  * the actor part (ŷ) kept with the plan.
  */
 
-import * as ort from 'onnxruntime-web';
+import * as ortWasm from 'onnxruntime-web';
 import type { Skeleton } from '../../src/core/skeleton';
 import { mix } from '../../src/planner/blend';
 import { FootSteps } from '../../src/planner/footsteps';
@@ -19,6 +19,19 @@ import type { PlannerSidecar } from '../../src/planner/sidecar';
 
 export type { Backend } from '../../src/planner/protocol';
 import type { Backend } from '../../src/planner/protocol';
+
+type Ort = typeof ortWasm;
+
+/**
+ * onnxruntime for a backend. WebGPU needs its JSEP build (28 MB of WASM against the plain build's 14, vite.config.ts),
+ * fetched only once the browser has given an adapter: headless and GPU-less browsers offer `navigator.gpu` without one.
+ */
+async function runtime(backend: Backend): Promise<Ort> {
+  if (backend !== 'webgpu') return ortWasm;
+  const gpu = (globalThis.navigator as { gpu?: { requestAdapter(): Promise<unknown> } } | undefined)?.gpu;
+  if (!gpu || !(await gpu.requestAdapter())) throw new Error('no WebGPU adapter');
+  return import('onnxruntime-web/webgpu');
+}
 
 export interface EngineOptions {
   model: Uint8Array;
@@ -89,7 +102,8 @@ export class PlannerEngine {
 
   private constructor(
     readonly opts: EngineOptions,
-    private readonly session: ort.InferenceSession,
+    private readonly ort: Ort,
+    private readonly session: ortWasm.InferenceSession,
     readonly backend: Backend,
   ) {
     this.rep = new Representation(opts.sidecar, opts.skeleton);
@@ -100,12 +114,13 @@ export class PlannerEngine {
   static async create(opts: EngineOptions): Promise<PlannerEngine> {
     const { sidecar: sc, skeleton } = opts;
     if (sc.fps !== skeleton.fps) throw new PlanError(sc.file, `fps ${sc.fps} differs from ${skeleton.file}'s ${skeleton.fps}`);
-    if (opts.threads) ort.env.wasm.numThreads = opts.threads;
     const errors: string[] = [];
     for (const backend of opts.backends ?? ['wasm']) {
       try {
+        const ort = await runtime(backend);
+        if (opts.threads) ort.env.wasm.numThreads = opts.threads;
         const session = await ort.InferenceSession.create(opts.model, { executionProviders: [backend], graphOptimizationLevel: 'all' });
-        const e = new PlannerEngine(opts, session, backend);
+        const e = new PlannerEngine(opts, ort, session, backend);
         await e.check();
         return e;
       } catch (err) {
@@ -128,12 +143,13 @@ export class PlannerEngine {
 
   readonly denoise: Denoiser = async ({ x_t, history, timestep, text, text_mask, batch }) => {
     const sc = this.opts.sidecar;
+    const { Tensor } = this.ort;
     const out = await this.session.run({
-      x_t: new ort.Tensor('float32', x_t, [batch, sc.future, sc.dim]),
-      history: new ort.Tensor('float32', history, [batch, sc.history, sc.dim]),
-      timestep: new ort.Tensor('float32', timestep, [batch]),
-      text: new ort.Tensor('float32', text, [batch, sc.textDim]),
-      text_mask: new ort.Tensor('float32', text_mask, [batch]),
+      x_t: new Tensor('float32', x_t, [batch, sc.future, sc.dim]),
+      history: new Tensor('float32', history, [batch, sc.history, sc.dim]),
+      timestep: new Tensor('float32', timestep, [batch]),
+      text: new Tensor('float32', text, [batch, sc.textDim]),
+      text_mask: new Tensor('float32', text_mask, [batch]),
     });
     return out.x0.data as Float32Array;
   };
