@@ -1,18 +1,20 @@
 // Records what the page's physics worker is told to track: every `reference` and `actor-plan`
 // message the main thread posts (plans after IK and blending), with a trace of the simulated
-// reactor, while the reactor (a still actor, no prompt or --prompt's) is driven by the chosen tracker.
+// reactor, while the reactor (a still actor, no prompt or --prompt's; --puppet: the actor plays the policy quality
+// gate's minute of puppeting, tests/e2e/puppet-script.mjs) is driven by the chosen tracker.
 // The JSON replays offline: `python scripts/replay-stream.py FILE` runs a policy or the balance
 // teacher on it in Python MuJoCo, so a page failure can be reproduced without a browser.
 //
-//   node bench/record-stream.mjs [--tracker policy|pd] [--seconds 6] [--prompt TEXT] [--timescale 1] [--out stream.json]
+//   node bench/record-stream.mjs [--tracker policy|pd] [--seconds 6] [--prompt TEXT] [--timescale 1] [--puppet] [--out stream.json]
 import { writeFileSync } from 'node:fs';
 import { parseArgs } from 'node:util';
 import { launch, open, serve, until } from '../tests/e2e/harness.mjs';
+import { scriptText } from '../tests/e2e/puppet-script.mjs';
 
 const { values: arg } = parseArgs({
   options: {
     tracker: { type: 'string', default: 'policy' }, seconds: { type: 'string', default: '6' }, out: { type: 'string', default: 'stream.json' },
-    prompt: { type: 'string', default: '' }, timescale: { type: 'string', default: '1' },
+    prompt: { type: 'string', default: '' }, timescale: { type: 'string', default: '1' }, puppet: { type: 'boolean', default: false },
   },
 });
 const server = await serve();
@@ -39,15 +41,17 @@ try {
     window.humanx.stopClip();
     window.humanx.resetReactor('home');
   });
-  const trace = await page.evaluate(async (seconds) => {
+  const trace = await page.evaluate(async ({ seconds, script }) => {
     const h = window.humanx, out = [], t0 = h.state().simTime;
-    for (;;) {
+    const steps = script.map(([t, f]) => [t, new Function('h', `return (${f})(h)`)]);
+    for (let next = 0; ;) {
       await new Promise((r) => setTimeout(r, 50));
       const s = h.state();
+      while (next < steps.length && s.simTime - t0 >= steps[next][0]) steps[next++][1](h);
       out.push({ t: s.simTime, reactor: s.reactor.joints, actor: s.actor.joints, resets: s.resetCount });
       if (s.simTime - t0 > seconds) return out;
     }
-  }, Number(arg.seconds));
+  }, { seconds: Number(arg.seconds), script: arg.puppet ? scriptText() : [] });
   const messages = await page.evaluate(() => window.__stream);
   const skeleton = await (await fetch(`${server.url}/models/skeleton.json`)).json();
   writeFileSync(arg.out, JSON.stringify({ tracker: arg.tracker, dofs: skeleton.joints.flatMap((j) => j.dofs ?? []), messages, trace }));

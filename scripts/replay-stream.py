@@ -2,15 +2,16 @@
 
 The page's `reference` messages (Y-up root pose + hinge angles in skeleton.json's dof order,
 30 fps, each replacing what was queued from its t0 on) become one reference clip: at every
-control step the latest message that has started, at that step's frame. The recorded actor's
-first pose is y_real and ŷ throughout (a still actor). The reactor starts on the stream's
-first frame and is tracked, without root assist, by a policy.onnx or by the balance teacher.
+control step the latest message that has started, at that step's frame. The recorded actor
+(the trace's joints, interpolated to each control step) is y_real and ŷ. The reactor starts on
+the stream's first frame and is tracked, without root assist, by a policy.onnx or by the balance
+teacher; after a fall it is put back on the reference's frame there, as the page stands it up.
 `--hold S` appends S seconds of the stream's last frame (does a pose that the stream ends in
 stay held?).
 
 Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--hold 0]
 Prints, per controller: the lowest head height, the largest pelvis distance to the reference,
-and the control step of the first fall (head below the fall line), if any.
+and when it fell (head below the fall line).
 """
 
 from __future__ import annotations
@@ -66,25 +67,32 @@ def main() -> None:
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
     qpos = stream_qpos(stream, model, int(round(args.hold * spec.fps)))
     T = len(qpos)
-    actor = np.asarray(stream["trace"][0]["actor"], dtype=np.float32)
-    clip = Clip(positions=np.broadcast_to(actor, (T, 2) + actor.shape).copy(), texts=[], kind="page-stream", source="page")
+    t0 = next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
+    times = np.array([r["t"] for r in stream["trace"]])
+    joints = np.array([r["actor"] for r in stream["trace"]], dtype=np.float64)  # (N, 22, 3)
+    at = np.minimum(t0 + np.arange(T) / spec.fps, times[-1])
+    actor = np.stack([[np.interp(at, times, joints[:, j, c]) for c in range(3)] for j in range(joints.shape[1])]).transpose(2, 0, 1)
+    clip = Clip(positions=np.repeat(actor[:, None], 2, 1).astype(np.float32), texts=[], kind="page-stream", source="page")
     refs = build_reference_set(model, spec, [clip], qpos=[qpos])  # the stream is already the sim body's qpos
     print(f"{args.stream}: {T} control steps ({T / spec.fps:.1f} s, {args.hold:g} s of them the held last frame)")
     for who in ["policy"] + (["teacher"] if args.teacher else []):
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
         env.start_at(np.array([0]))
         act, teacher = onnx_policy(Path(args.policy), spec), BalanceTeacher(env)
-        head, obs, rows = env.body_ids[spec.joint_names.index("head")], env.observe(), []
+        head, obs, rows, falls = env.body_ids[spec.joint_names.index("head")], env.observe(), [], []
         for t in range(1, T):
             obs = env.step(act(obs) if who == "policy" else teacher.actions())[0]
             env.drain_transitions()
             d = env.datas[0]
             rows.append((d.xpos[head, 2], np.linalg.norm(d.xpos[env.pelvis, :2] - refs.pos[t, 0, :2])))
+            if rows[-1][0] < FALL_HEAD_FRAC * spec.height and t + 1 < T:
+                falls.append(t / spec.fps)
+                env.frame[0] = t
+                env._begin(np.array([0]))
+                obs = env.observe()
         rows = np.array(rows)
-        fell = np.flatnonzero(rows[:, 0] < FALL_HEAD_FRAC * spec.height)
         print(f"  {who}: lowest head {rows[:, 0].min():.2f} m, pelvis up to {rows[:, 1].max():.2f} m from the reference, "
-              + (f"fell at step {fell[0] + 1}" if len(fell) else "did not fall"))
-
+              + (f"fell {len(falls)} times, at {', '.join(f'{t:.1f}' for t in falls)} s" if falls else "did not fall"))
 
 if __name__ == "__main__":
     main()

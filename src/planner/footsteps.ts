@@ -12,6 +12,10 @@
  *
  * A foot in the air when a plan begins is put down where it is (the gait's swing does not carry over
  * from one plan to the next); the physics' 5-frame cross-fade between plans smooths that.
+ *
+ * A plan that does not step keeps its own legs, except a foot that creeps off the floor: a few cm up is no
+ * gesture, but the plans continue it (the history is their own posture), so a still reactor's ankle rose 3 cm
+ * in 5 s in the page, and the simulated body, made to stand on one leg, fell (scripts/replay-stream.py).
  */
 
 import * as THREE from 'three';
@@ -23,6 +27,10 @@ import { forwardKinematics } from '../core/fk';
 import type { Skeleton } from '../core/skeleton';
 
 const UP = new THREE.Vector3(0, 1, 0);
+/** m above a planted ankle: a non-stepping plan's foot up to this high is put back on the floor (higher: a lift it means) */
+const CREEP_M = 0.05;
+/** m: and from this high (below it the plan's own leg stays) */
+const CREEP_FROM_M = 0.005;
 const FORWARD = new THREE.Vector3(0, 0, 1);
 
 interface Leg {
@@ -47,6 +55,8 @@ export class FootSteps {
   private readonly reached = new THREE.Vector3();
   /** per plan frame: the gait's ankles (2 × 3), foot yaws (2), bob and the pelvis's heading */
   private track = new Float64Array(0);
+  /** a planted ankle's height (the rest pose's, feet flat) */
+  private readonly stand: number;
 
   constructor(private readonly skel: Skeleton) {
     const id = (n: string) => {
@@ -61,7 +71,8 @@ export class FootSteps {
     // feet as wide as the reactor stands (its idle reference is the default pose), planted as low as the rest pose's
     const L = this.legs.left, pose = new Float64Array(3 * skel.nJoints);
     forwardKinematics(skel, [0, skel.rest[1], 0], [1, 0, 0, 0], skel.defaultPose, pose);
-    this.gait = new Gait(Math.abs(pose[3 * L.ankle] - pose[0]), skel.rest[3 * L.ankle + 1]);
+    this.stand = skel.rest[3 * L.ankle + 1];
+    this.gait = new Gait(Math.abs(pose[3 * L.ankle] - pose[0]), this.stand);
   }
 
   /**
@@ -70,7 +81,7 @@ export class FootSteps {
    * `history` (same layout, H frames). A plan in which no foot needs a step keeps its own legs: the
    * history the planner is sent is its own plans' posture (history.ts), and standing legs of IK's
    * instead of its own weakened its answers (the wave back's wrist over the head: 0.16–0.18 m → 0.00–0.12 m
-   * in the page). Returns whether it stepped.
+   * in the page); a foot creeping up in it goes back on the floor (pinFeet). Returns whether it stepped.
    */
   apply(future: Float32Array | Float64Array, F: number, history: ArrayLike<number>, H: number, frameSize: number, offset: number): boolean {
     const g = this.gait, fps = this.skel.fps;
@@ -101,7 +112,10 @@ export class FootSteps {
       k[n * t + 8] = g.bob();
       k[n * t + 9] = heading;
     }
-    if (!stepped) return false;
+    if (!stepped) {
+      this.pinFeet(future, F, frameSize, offset);
+      return false;
+    }
     for (let t = 0; t < F; t++) {
       const o = t * frameSize + offset;
       // the whole body as low as the gait's bob: a pelvis held at standing height cannot reach a long step
@@ -114,6 +128,22 @@ export class FootSteps {
       });
     }
     return true;
+  }
+
+  /** Each foot that a non-stepping plan lifts by CREEP_FROM_M–CREEP_M: on the floor under the plan's ankle, its yaw kept. */
+  private pinFeet(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
+    for (const s of SIDES) {
+      const l = this.legs[s];
+      let lift = -Infinity;
+      for (let t = 0; t < F; t++) lift = Math.max(lift, a[t * frameSize + offset + 3 * l.ankle + 1] - this.stand);
+      if (!(lift > CREEP_FROM_M && lift <= CREEP_M)) continue;
+      for (let t = 0; t < F; t++) {
+        const o = t * frameSize + offset, ak = o + 3 * l.ankle, ft = o + 3 * l.foot;
+        this.ankle[s].set(a[ak], Math.min(a[ak + 1], this.stand), a[ak + 2]);
+        this.yaw[s] = Math.atan2(a[ft] - a[ak], a[ft + 2] - a[ak + 2]);
+        this.placeLeg(a, o, s, this.heading(a, o));
+      }
+    }
   }
 
   /** The pelvis's heading from its hips (0 faces +Z; left is +X). */

@@ -9,6 +9,7 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { open, state, suite, until } from './harness.mjs';
+import { scriptText } from './puppet-script.mjs';
 
 const ctx = suite();
 const VIEW = { width: 960, height: 540 };
@@ -16,20 +17,6 @@ const QUALITY = process.env.HUMANX_QUALITY === '1' ? {} : { skip: 'quality gate:
 const J = { pelvis: 0, head: 15, right_wrist: 21 };
 const PUPPET_S = 60;
 
-/** The script, by sim time (s): what the actor does. */
-const SCRIPT = [
-  [0, (h) => h.walkTo(0.6, 1.4)],
-  [4, (h) => h.playGesture('wave')],
-  [9, (h) => h.walkTo(-0.5, 1.6)],
-  [14, (h) => h.setHandTarget('right', null)],
-  [16, (h) => h.walkTo(0, 1.0)],
-  [20, (h) => h.playGesture('offer')],
-  [26, (h) => h.walkTo(0, 0.05)], // into the reactor: a push
-  [34, (h) => h.walkTo(0.3, 1.5)],
-  [40, (h) => h.playGesture('push')],
-  [46, (h) => h.walkTo(-0.8, 1.2)],
-  [52, (h) => h.walkTo(0, 1.5)],
-];
 
 test('the shipped policy loads and drives the reactor without assist; the HUD switch hands it to PD + assist and back', async () => {
   const { page, problems, readyError } = await open(ctx.browser, ctx.server.url, VIEW);
@@ -102,7 +89,7 @@ test('with the policy and no assist the reactor stays upright through 60 s of pu
           notices: s.notices, plans: s.planner.plansMade, simTime: t, resetAt };
       }
     }
-  }, { script: SCRIPT.map(([t, f]) => [t, f.toString()]), seconds: PUPPET_S });
+  }, { script: scriptText(), seconds: PUPPET_S });
   console.log(`policy, ${r.simTime.toFixed(1)} s sim, ${r.frames} frames: lowest head ${r.minHead.toFixed(2)} m (fall line ${fallLine.toFixed(2)}), `
     + `resets ${r.resets}, contact frames ${r.contact}, reactor moved up to ${r.maxPush.toFixed(2)} m, plans ${r.plans}, `
     + `assist force max ${r.maxAssist.toFixed(1)} N, frames not on the policy ${r.notPolicy}, non-finite ${r.nonFinite}`

@@ -95,6 +95,36 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
     }
   });
 
+  it('a still plan whose foot creeps off the floor: the foot goes back down, a foot lifted higher stays up', () => {
+    const a = id('left_ankle'), f = id('left_foot');
+    /** the left ankle and foot raised to `top` m above a planted ankle by the plan's last frame */
+    const creeping = (top: number) => {
+      const plan = frames(F, () => 0);
+      for (let t = 0; t < F; t++) {
+        const up = stand + (top * (t + 1)) / F - ankleHeight(plan, t, a);
+        for (const j of [a, f]) plan[t * J3 + 3 * j + 1] += up;
+      }
+      return plan;
+    };
+    const plan = creeping(0.03), own = plan.slice();
+    expect(new FootSteps(skel).apply(plan, F, history, H, J3, 0)).toBe(false);
+    for (let t = 0; t < F; t++) {
+      expect(ankleHeight(plan, t, a)).toBeLessThanOrEqual(stand + 1e-6);
+      expect(Math.hypot(plan[t * J3 + 3 * a] - own[t * J3 + 3 * a], plan[t * J3 + 3 * a + 2] - own[t * J3 + 3 * a + 2])).toBeLessThan(1e-6); // straight down
+      for (const [p, c] of [['hip', 'knee'], ['knee', 'ankle'], ['ankle', 'foot']]) {
+        const l = (x: Float64Array) => len(x, t * J3, id(`left_${p}`), id(`left_${c}`));
+        expect(l(plan)).toBeCloseTo(len(frames(1, () => 0), 0, id(`left_${p}`), id(`left_${c}`)), 9);
+      }
+      for (let j = 0; j < J; j++) {
+        if (['left_knee', 'left_ankle', 'left_foot'].includes(skel.jointNames[j])) continue;
+        for (let c = 0; c < 3; c++) expect(plan[t * J3 + 3 * j + c]).toBe(own[t * J3 + 3 * j + c]);
+      }
+    }
+    const lifted = creeping(0.1), meant = lifted.slice();
+    expect(new FootSteps(skel).apply(lifted, F, history, H, J3, 0)).toBe(false);
+    expect([...lifted]).toEqual([...meant]);
+  });
+
   it('two people per frame: only the reactor\'s legs change', () => {
     const both = (a: Float64Array, n: number) => {
       const out = new Float64Array(n * 2 * J3);
