@@ -54,7 +54,6 @@ class TeacherGains:
     place: float = 0.5  # share of the pelvis's horizontal position error
     place_vel: float = 0.3  # s, times the pelvis's horizontal velocity error
     feedforward: float = 1.0  # share of the reference's inverse-dynamics hinge torques added to the feedback
-    roll_cop: float = 0.0  # a stance ankle's roll torque at most this share of its load x the foot's half-width (0: no cap)
 
 
 class BalanceTeacher:
@@ -71,9 +70,6 @@ class BalanceTeacher:
             chain = [m.body(f"{side}_{n}").id for n in ("hip", "knee", "ankle", "foot")]
             acts = np.flatnonzero(np.isin(m.jnt_bodyid[m.actuator_trnid[:, 0]], chain))
             self.legs.append((set(bodies), m.body(f"{side}_ankle").id, acts, act_dof[acts]))
-        names = [m.joint(m.actuator_trnid[a, 0]).name for a in range(m.nu)]
-        self.roll = [names.index(f"{side}_ankle_z") for side in ("left", "right")]  # about the foot's long axis
-        self.half_width = float(m.geom_size[m.geom("left_ankle_0").id, 1])  # the foot box's, across the foot
         self.kp = env.spec.kp
         self.ankles = [env.spec.joint_names.index(f"{s}_ankle") for s in ("left", "right")]
         # the ankle's height when its foot is flat on the floor, as the references have it
@@ -151,9 +147,6 @@ class BalanceTeacher:
                     _, body, acts_k, dofs_k = self.legs[k]
                     mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[env.pelvis], body)
                     tau[acts_k] -= share[k] * (self.jac_p[:, dofs_k].T @ w[:3] + self.jac_r[:, dofs_k].T @ w[3:])
-                    if g.roll_cop:
-                        cap = g.roll_cop * load[k] * self.half_width
-                        tau[self.roll[k]] = np.clip(tau[self.roll[k]], -cap, cap)
             # Swing legs: a virtual force pulls the ankle toward the reference's. Without it the
             # PD tracker's swing lags and steps land short (measured: walk_at 0 -> 3 of 9 clips).
             for k in np.flatnonzero(~stance):
