@@ -16,6 +16,12 @@
  * A plan that does not step keeps its own legs, except a foot that creeps off the floor: a few cm up is no
  * gesture, but the plans continue it (the history is their own posture), so a still reactor's ankle rose 3 cm
  * in 5 s in the page, and the simulated body, made to stand on one leg, fell (scripts/replay-stream.py).
+ *
+ * The reference's feet are not the plan's, though: the IK (src/planner/ik.ts) keeps the plan's bone directions
+ * with the skeleton's lengths and hips, which leave a planted ankle ~1 cm off the floor either way (the planner's
+ * bodies are not the page's). groundFeet puts a standing plan's feet on the floor for the IK only: legs changed
+ * in the plan itself, which is the planner's next history, weakened its answers (in the page's closed-loop
+ * tests "wave back" failed, its plans' wrists 0.6–0.8 m below the head).
  */
 
 import * as THREE from 'three';
@@ -25,12 +31,15 @@ import { twoBoneIK } from '../actor/ik';
 import { offsetOf } from '../actor/pose';
 import { forwardKinematics } from '../core/fk';
 import type { Skeleton } from '../core/skeleton';
+import { rootRotation } from './ik';
 
 const UP = new THREE.Vector3(0, 1, 0);
 /** m above a planted ankle: a non-stepping plan's foot up to this high is put back on the floor (higher: a lift it means) */
 const CREEP_M = 0.05;
 /** m: and from this high (below it the plan's own leg stays) */
 const CREEP_FROM_M = 0.005;
+/** m: a standing reference's ankle this far off the floor, up or down, is put on it (groundFeet) */
+const FLOOR_M = 0.001;
 const FORWARD = new THREE.Vector3(0, 0, 1);
 
 interface Leg {
@@ -53,6 +62,9 @@ export class FootSteps {
   private readonly hip = new THREE.Vector3();
   private readonly pole = new THREE.Vector3();
   private readonly reached = new THREE.Vector3();
+  private readonly shift = new THREE.Vector3();
+  private readonly solvedHip = new THREE.Vector3();
+  private readonly rootRot = new Float64Array(9);
   /** per plan frame: the gait's ankles (2 × 3), foot yaws (2), bob and the pelvis's heading */
   private track = new Float64Array(0);
   /** a planted ankle's height (the rest pose's, feet flat) */
@@ -146,25 +158,78 @@ export class FootSteps {
     }
   }
 
+  /**
+   * For the IK's input, a copy of a plan that did not step: each foot that the reference would have off the floor
+   * (by more than FLOOR_M, and never up by more than CREEP_M: higher is a lift the plan means) goes on the floor
+   * under the plan's ankle, its yaw kept, the leg solved from the hip where the reference will have it and written
+   * moved by the plan's hip minus that one, so that the IK's bone directions rebuild it there.
+   */
+  groundFeet(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
+    for (const s of SIDES) {
+      const l = this.legs[s];
+      let lift = -Infinity, off = 0;
+      for (let t = 0; t < F; t++) {
+        const dev = this.solvedAnkleHeight(a, t * frameSize + offset, s) - this.stand;
+        lift = Math.max(lift, dev);
+        off = Math.max(off, Math.abs(dev));
+      }
+      if (!(off > FLOOR_M && lift <= CREEP_M)) continue;
+      for (let t = 0; t < F; t++) {
+        const o = t * frameSize + offset, ak = o + 3 * l.ankle, ft = o + 3 * l.foot;
+        this.ankle[s].set(a[ak], this.stand, a[ak + 2]);
+        this.yaw[s] = Math.atan2(a[ft] - a[ak], a[ft + 2] - a[ak + 2]);
+        this.placeLeg(a, o, s, this.heading(a, o), this.solveHip(a, o, s));
+      }
+    }
+  }
+
+  /** Where the reference will have side s's hip (into solvedHip): the pelvis and its fitted rotation, the skeleton's offset. */
+  private solveHip(a: ArrayLike<number>, o: number, s: Side): THREE.Vector3 {
+    const R = rootRotation(this.skel, a, o, this.rootRot), off = this.skel.offsets, h = 3 * this.legs[s].hip;
+    return this.solvedHip.set(
+      a[o] + R[0] * off[h] + R[1] * off[h + 1] + R[2] * off[h + 2],
+      a[o + 1] + R[3] * off[h] + R[4] * off[h + 1] + R[5] * off[h + 2],
+      a[o + 2] + R[6] * off[h] + R[7] * off[h + 1] + R[8] * off[h + 2],
+    );
+  }
+
+  /** The height the reference will give side s's ankle: from the solved hip along the plan's thigh and shin, skeleton lengths. */
+  private solvedAnkleHeight(a: ArrayLike<number>, o: number, s: Side): number {
+    const l = this.legs[s], u = this.u[s];
+    const dy = (from: number, to: number, len: number) => {
+      const x = a[o + 3 * to] - a[o + 3 * from], y = a[o + 3 * to + 1] - a[o + 3 * from + 1], z = a[o + 3 * to + 2] - a[o + 3 * from + 2];
+      return (len * y) / Math.max(1e-9, Math.hypot(x, y, z));
+    };
+    return this.solveHip(a, o, s).y + dy(l.hip, l.knee, u.thigh.length()) + dy(l.knee, l.ankle, u.shin.length());
+  }
+
   /** The pelvis's heading from its hips (0 faces +Z; left is +X). */
   private heading(a: ArrayLike<number>, o: number): number {
     const l = o + 3 * this.legs.left.hip, r = o + 3 * this.legs.right.hip;
     return Math.atan2(-(a[l + 2] - a[r + 2]), a[l] - a[r]);
   }
 
-  /** Knee, ankle and foot of one leg for its hip (as planned) and the gait's ankle target, foot flat; `heading`: the pelvis's. */
-  private placeLeg(a: Float32Array | Float64Array, o: number, s: Side, heading: number): void {
+  /**
+   * Knee, ankle and foot of one leg for its hip (as planned, or `from`: solved from there and written moved by the
+   * plan's hip − `from`) and the gait's ankle target, foot flat; `heading`: the pelvis's.
+   */
+  private placeLeg(a: Float32Array | Float64Array, o: number, s: Side, heading: number, from?: THREE.Vector3): void {
     const l = this.legs[s], u = this.u[s], v = this.v;
     this.hip.set(a[o + 3 * l.hip], a[o + 3 * l.hip + 1], a[o + 3 * l.hip + 2]);
+    this.shift.set(0, 0, 0);
+    if (from) {
+      this.shift.copy(this.hip).sub(from);
+      this.hip.copy(from);
+    }
     this.qFoot.setFromAxisAngle(UP, this.yaw[s]);
     // knees bend forward: towards where the body and the foot face
     this.pole.copy(FORWARD).applyAxisAngle(UP, heading).add(v.copy(FORWARD).applyQuaternion(this.qFoot));
     const reached = this.reached;
     twoBoneIK(this.hip, this.ankle[s], u.thigh, u.shin, FORWARD, this.pole, this.qHip, this.qKnee, reached);
     const put = (j: number, p: THREE.Vector3) => {
-      a[o + 3 * j] = p.x;
-      a[o + 3 * j + 1] = p.y;
-      a[o + 3 * j + 2] = p.z;
+      a[o + 3 * j] = p.x + this.shift.x;
+      a[o + 3 * j + 1] = p.y + this.shift.y;
+      a[o + 3 * j + 2] = p.z + this.shift.z;
     };
     put(l.knee, v.copy(u.thigh).applyQuaternion(this.qHip).add(this.hip));
     put(l.ankle, reached);

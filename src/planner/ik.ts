@@ -147,6 +147,18 @@ function matToEuler(R: M, out: Float64Array, o: number): void {
   out[o + 2] = Math.atan2(-R[1], R[0]);
 }
 
+/**
+ * The root's world rotation as PoseIk.solve fits it (its children's rest bones onto theirs in `pos`, Horn): with
+ * it, where the solved reference will put the hips, whatever the plan's own bone lengths.
+ */
+export function rootRotation(skel: Skeleton, pos: ArrayLike<number>, po: number, out: M): M {
+  const kids: number[] = [];
+  for (let j = 1; j < skel.nJoints; j++) if (skel.parents[j] === 0) kids.push(j);
+  const rest = kids.map((c) => unit([skel.offsets[3 * c], skel.offsets[3 * c + 1], skel.offsets[3 * c + 2]]));
+  const to = kids.map((c) => unit([pos[po + 3 * c] - pos[po], pos[po + 3 * c + 1] - pos[po + 1], pos[po + 3 * c + 2] - pos[po + 2]]));
+  return hornRotation(rest, to, out);
+}
+
 export interface IkOptions {
   /** clip hinge angles to skeleton.json's limits (default true; the actor's playback may turn it off) */
   clip?: boolean;

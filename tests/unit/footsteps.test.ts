@@ -3,6 +3,7 @@ import { describe, expect, it } from 'vitest';
 import { forwardKinematics } from '../../src/core/fk';
 import { parseSkeletonText } from '../../src/core/skeleton';
 import { FootSteps } from '../../src/planner/footsteps';
+import { PoseIk } from '../../src/planner/ik';
 
 const skel = parseSkeletonText(readFileSync('public/models/skeleton.json', 'utf8'), 'public/models/skeleton.json');
 const J = skel.nJoints, J3 = 3 * J, fps = skel.fps;
@@ -123,6 +124,62 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
     const lifted = creeping(0.1), meant = lifted.slice();
     expect(new FootSteps(skel).apply(lifted, F, history, H, J3, 0)).toBe(false);
     expect([...lifted]).toEqual([...meant]);
+  });
+
+  it('groundFeet: the IK\'s copy of a standing plan puts the reference\'s feet on the floor, whatever the plan\'s bones', () => {
+    const a = id('left_ankle'), knee = skel.dofNames.indexOf('left_knee_x'), size = 7 + skel.nHinges;
+    /**
+     * standing with the feet on the floor, the left knee bending until the ankle is `top` m up at the last frame,
+     * the pelvis joint 1.5 cm below where the skeleton has it over the hips (the planner's bodies are not the page's)
+     */
+    const plan = (top: number) => {
+      const pose = (bend: number, out: Float64Array) => {
+        const h = new Float64Array(skel.defaultPose);
+        h[knee] += bend;
+        forwardKinematics(skel, [0, skel.rest[1], 0], [1, 0, 0, 0], h, out);
+        const drop = out[3 * ANKLES[1] + 1] - stand; // the right foot (unbent) on the floor
+        for (let j = 0; j < J; j++) out[3 * j + 1] -= drop;
+        return out;
+      };
+      const out = new Float64Array(F * J3), frame = new Float64Array(J3);
+      for (let t = 0; t < F; t++) {
+        let lo = 0, hi = 1.5; // the bend that lifts the ankle to its height at t, by bisection
+        for (let k = 0; k < 40; k++) {
+          const mid = (lo + hi) / 2;
+          if (pose(mid, frame)[3 * a + 1] - stand < (top * (t + 1)) / F) lo = mid;
+          else hi = mid;
+        }
+        out.set(pose((lo + hi) / 2, frame), t * J3);
+        out[t * J3 + 1] -= 0.015;
+      }
+      return out;
+    };
+    /** each frame's ankle heights in the reference (FK of PoseIk's solution) */
+    const referenceAnkles = (p: Float64Array) => {
+      const ik = new PoseIk(skel), ref = new Float64Array(size), pos = new Float64Array(J3);
+      return Array.from({ length: F }, (_, t) => {
+        ik.solve(p, t * J3, ref, 0);
+        forwardKinematics(skel, ref.subarray(0, 3), ref.subarray(3, 7), ref.subarray(7), pos);
+        return ANKLES.map((j) => pos[3 * j + 1]);
+      });
+    };
+    const steps = new FootSteps(skel), creeping = plan(0.03);
+    expect(steps.apply(creeping, F, history, H, J3, 0)).toBe(false);
+    const before = referenceAnkles(creeping), own = creeping.slice();
+    // pinned, the left foot is down in the plan, yet the reference sinks both feet 1.5 cm into the floor
+    expect(Math.max(...before.flat().map((h) => Math.abs(h - stand)))).toBeGreaterThan(0.012);
+    steps.groundFeet(creeping, F, J3, 0);
+    for (const [t, h] of referenceAnkles(creeping).entries()) {
+      for (const y of h) expect(Math.abs(y - stand)).toBeLessThan(0.006); // measured: up to 5.5 mm where the knee bends most
+      for (let j = 0; j < J; j++) {
+        if (LEGS.includes(j)) continue; // only knees, ankles and feet change
+        for (let c = 0; c < 3; c++) expect(creeping[t * J3 + 3 * j + c]).toBe(own[t * J3 + 3 * j + c]);
+      }
+    }
+    // a foot lifted 10 cm is meant: it stays up
+    const lifted = plan(0.1);
+    steps.groundFeet(lifted, F, J3, 0);
+    expect(Math.max(...referenceAnkles(lifted).map((h) => h[0])) - stand).toBeGreaterThan(0.07);
   });
 
   it('two people per frame: only the reactor\'s legs change', () => {

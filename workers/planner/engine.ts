@@ -175,20 +175,24 @@ export class PlannerEngine {
     rep.anchorReactor(future, req.history, sc.history);
     const reactor = sc.people.reactor * skeleton.nJoints * 3;
     // the planner's walks glide; a simulated body needs steps (src/planner/footsteps.ts)
-    this.steps.apply(future, sc.future, req.history, sc.history, rep.frameSize, reactor);
+    const stepped = this.steps.apply(future, sc.future, req.history, sc.history, rep.frameSize, reactor);
+    // the IK's input: a standing plan's feet on the floor as the reference will have them; `future` stays the
+    // planner's own posture, its next history (footsteps.ts)
+    const pose = stepped ? future : future.slice();
+    if (!stepped) this.steps.groundFeet(pose, sc.future, rep.frameSize, reactor);
     // IK on every other frame (and the last); a frame between is the mean of its neighbours'
     // angles (30 fps motion hardly bends in 1/15 s, and the IK is half the plan) unless they
     // differ by more than JUMP somewhere (the IK chose another twist there): then it is solved
     const F = sc.future, size = 7 + skeleton.nHinges, reference = new Float64Array(F * size);
     for (let t = 0; t < F; t += t === F - 2 ? 1 : 2) {
       if (t > 0 && t % IK_CHUNK === 0) await yieldToTasks();
-      this.ik.solve(future, reactor + t * rep.frameSize, reference, t * size);
+      this.ik.solve(pose, reactor + t * rep.frameSize, reference, t * size);
     }
     for (let t = 1; t < F - 1; t += 2) {
       const a = (t - 1) * size, b = (t + 1) * size;
       let jump = 0;
       for (let k = 7; k < size; k++) jump = Math.max(jump, Math.abs(reference[a + k] - reference[b + k]));
-      if (jump > JUMP) this.ik.solve(future, reactor + t * rep.frameSize, reference, t * size);
+      if (jump > JUMP) this.ik.solve(pose, reactor + t * rep.frameSize, reference, t * size);
       else mix(reference, a, reference, b, 0.5, reference, t * size, size);
     }
     const t3 = performance.now();
