@@ -64,7 +64,8 @@ export class FootSteps {
   private readonly reached = new THREE.Vector3();
   private readonly shift = new THREE.Vector3();
   private readonly solvedHip = new THREE.Vector3();
-  private readonly rootRot = new Float64Array(9);
+  /** per plan frame: the root's rotation as the IK will fit it (groundFeet) */
+  private rootRots = new Float64Array(0);
   /** per plan frame: the gait's ankles (2 × 3), foot yaws (2), bob and the pelvis's heading */
   private track = new Float64Array(0);
   /** a planted ankle's height (the rest pose's, feet flat) */
@@ -165,11 +166,13 @@ export class FootSteps {
    * moved by the plan's hip minus that one, so that the IK's bone directions rebuild it there.
    */
   groundFeet(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
+    if (this.rootRots.length < 9 * F) this.rootRots = new Float64Array(9 * F);
+    for (let t = 0; t < F; t++) rootRotation(this.skel, a, t * frameSize + offset, this.rootRots.subarray(9 * t, 9 * t + 9));
     for (const s of SIDES) {
       const l = this.legs[s];
       let lift = -Infinity, off = 0;
       for (let t = 0; t < F; t++) {
-        const dev = this.solvedAnkleHeight(a, t * frameSize + offset, s) - this.stand;
+        const dev = this.solvedAnkleHeight(a, t * frameSize + offset, s, t) - this.stand;
         lift = Math.max(lift, dev);
         off = Math.max(off, Math.abs(dev));
       }
@@ -178,29 +181,29 @@ export class FootSteps {
         const o = t * frameSize + offset, ak = o + 3 * l.ankle, ft = o + 3 * l.foot;
         this.ankle[s].set(a[ak], this.stand, a[ak + 2]);
         this.yaw[s] = Math.atan2(a[ft] - a[ak], a[ft + 2] - a[ak + 2]);
-        this.placeLeg(a, o, s, this.heading(a, o), this.solveHip(a, o, s));
+        this.placeLeg(a, o, s, this.heading(a, o), this.solveHip(a, o, s, t));
       }
     }
   }
 
-  /** Where the reference will have side s's hip (into solvedHip): the pelvis and its fitted rotation, the skeleton's offset. */
-  private solveHip(a: ArrayLike<number>, o: number, s: Side): THREE.Vector3 {
-    const R = rootRotation(this.skel, a, o, this.rootRot), off = this.skel.offsets, h = 3 * this.legs[s].hip;
+  /** Where the reference will have side s's hip in frame t at a[o] (into solvedHip): the pelvis, its fitted rotation (rootRots), the skeleton's offset. */
+  private solveHip(a: ArrayLike<number>, o: number, s: Side, t: number): THREE.Vector3 {
+    const R = this.rootRots, r = 9 * t, off = this.skel.offsets, h = 3 * this.legs[s].hip;
     return this.solvedHip.set(
-      a[o] + R[0] * off[h] + R[1] * off[h + 1] + R[2] * off[h + 2],
-      a[o + 1] + R[3] * off[h] + R[4] * off[h + 1] + R[5] * off[h + 2],
-      a[o + 2] + R[6] * off[h] + R[7] * off[h + 1] + R[8] * off[h + 2],
+      a[o] + R[r] * off[h] + R[r + 1] * off[h + 1] + R[r + 2] * off[h + 2],
+      a[o + 1] + R[r + 3] * off[h] + R[r + 4] * off[h + 1] + R[r + 5] * off[h + 2],
+      a[o + 2] + R[r + 6] * off[h] + R[r + 7] * off[h + 1] + R[r + 8] * off[h + 2],
     );
   }
 
   /** The height the reference will give side s's ankle: from the solved hip along the plan's thigh and shin, skeleton lengths. */
-  private solvedAnkleHeight(a: ArrayLike<number>, o: number, s: Side): number {
+  private solvedAnkleHeight(a: ArrayLike<number>, o: number, s: Side, t: number): number {
     const l = this.legs[s], u = this.u[s];
     const dy = (from: number, to: number, len: number) => {
       const x = a[o + 3 * to] - a[o + 3 * from], y = a[o + 3 * to + 1] - a[o + 3 * from + 1], z = a[o + 3 * to + 2] - a[o + 3 * from + 2];
       return (len * y) / Math.max(1e-9, Math.hypot(x, y, z));
     };
-    return this.solveHip(a, o, s).y + dy(l.hip, l.knee, u.thigh.length()) + dy(l.knee, l.ankle, u.shin.length());
+    return this.solveHip(a, o, s, t).y + dy(l.hip, l.knee, u.thigh.length()) + dy(l.knee, l.ankle, u.shin.length());
   }
 
   /** The pelvis's heading from its hips (0 faces +Z; left is +X). */
