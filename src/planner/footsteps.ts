@@ -34,13 +34,13 @@ import type { Skeleton } from '../core/skeleton';
 import { rootRotation } from './ik';
 
 const UP = new THREE.Vector3(0, 1, 0);
+const FORWARD = new THREE.Vector3(0, 0, 1);
 /** m above a planted ankle: a non-stepping plan's foot up to this high is put back on the floor (higher: a lift it means) */
 const CREEP_M = 0.05;
 /** m: and from this high (below it the plan's own leg stays) */
 const CREEP_FROM_M = 0.005;
 /** m: a standing reference's ankle this far off the floor, up or down, is put on it (groundFeet) */
 const FLOOR_M = 0.001;
-const FORWARD = new THREE.Vector3(0, 0, 1);
 
 interface Leg {
   hip: number;
@@ -151,10 +151,8 @@ export class FootSteps {
       for (let t = 0; t < F; t++) lift = Math.max(lift, a[t * frameSize + offset + 3 * l.ankle + 1] - this.stand);
       if (!(lift > CREEP_FROM_M && lift <= CREEP_M)) continue;
       for (let t = 0; t < F; t++) {
-        const o = t * frameSize + offset, ak = o + 3 * l.ankle, ft = o + 3 * l.foot;
-        this.ankle[s].set(a[ak], Math.min(a[ak + 1], this.stand), a[ak + 2]);
-        this.yaw[s] = Math.atan2(a[ft] - a[ak], a[ft + 2] - a[ak + 2]);
-        this.placeLeg(a, o, s, this.heading(a, o));
+        const o = t * frameSize + offset;
+        this.putDown(a, o, s, Math.min(a[o + 3 * l.ankle + 1], this.stand));
       }
     }
   }
@@ -169,7 +167,6 @@ export class FootSteps {
     if (this.rootRots.length < 9 * F) this.rootRots = new Float64Array(9 * F);
     for (let t = 0; t < F; t++) rootRotation(this.skel, a, t * frameSize + offset, this.rootRots.subarray(9 * t, 9 * t + 9));
     for (const s of SIDES) {
-      const l = this.legs[s];
       let lift = -Infinity, off = 0;
       for (let t = 0; t < F; t++) {
         const dev = this.solvedAnkleHeight(a, t * frameSize + offset, s, t) - this.stand;
@@ -178,12 +175,18 @@ export class FootSteps {
       }
       if (!(off > FLOOR_M && lift <= CREEP_M)) continue;
       for (let t = 0; t < F; t++) {
-        const o = t * frameSize + offset, ak = o + 3 * l.ankle, ft = o + 3 * l.foot;
-        this.ankle[s].set(a[ak], this.stand, a[ak + 2]);
-        this.yaw[s] = Math.atan2(a[ft] - a[ak], a[ft + 2] - a[ak + 2]);
-        this.placeLeg(a, o, s, this.heading(a, o), this.solveHip(a, o, s, t));
+        const o = t * frameSize + offset;
+        this.putDown(a, o, s, this.stand, this.solveHip(a, o, s, t));
       }
     }
+  }
+
+  /** Side s's ankle in the frame at a[o] moved to height y straight below or above it, its foot's yaw kept, the leg re-solved (placeLeg, from `from`). */
+  private putDown(a: Float32Array | Float64Array, o: number, s: Side, y: number, from?: THREE.Vector3): void {
+    const l = this.legs[s], ak = o + 3 * l.ankle, ft = o + 3 * l.foot;
+    this.ankle[s].set(a[ak], y, a[ak + 2]);
+    this.yaw[s] = Math.atan2(a[ft] - a[ak], a[ft + 2] - a[ak + 2]);
+    this.placeLeg(a, o, s, this.heading(a, o), from);
   }
 
   /** Where the reference will have side s's hip in frame t at a[o] (into solvedHip): the pelvis, its fitted rotation (rootRots), the skeleton's offset. */

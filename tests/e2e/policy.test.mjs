@@ -17,7 +17,6 @@ const QUALITY = process.env.HUMANX_QUALITY === '1' ? {} : { skip: 'quality gate:
 const J = { pelvis: 0, head: 15, right_wrist: 21 };
 const PUPPET_S = 60;
 
-
 test('the shipped policy loads and drives the reactor without assist; the HUD switch hands it to PD + assist and back', async () => {
   const { page, problems, readyError } = await open(ctx.browser, ctx.server.url, VIEW);
   assert.equal(readyError, null);
