@@ -18,7 +18,10 @@ with the softer swing of before (800 N/m, <= 200 N), 65.9 % stay up and on track
 with the feed-forward, the stiffer swing and the shifted foot target 72.2 %
 (of the 63 clips where the reactor steps: 20 -> 28; each change alone gave +1, +4 and +1).
 The same with the joint damping's share of the feed-forward moved into the policy's PD base
-(spec.pd_base), where the student sees it too: 72.2 %.
+(spec.pd_base), where the student sees it too: 72.2 %. With a quarter of the body's weight added to the
+pelvis force (TeacherGains.weight): 77.0 % (stepping clips 28 -> 34); with vertical damping on top
+(TeacherGains.kd_z) 36 of the stepping clips. On the test split 73.0 -> 76.2 % (weight) -> 77.8 % (both),
+77.0 % with an unloaded planted foot pressed down (TeacherGains.plant), which a shoved standing body needs.
 
 It uses privileged state (contacts, Jacobians) that the policy does not see;
 the policy is distilled from it (distill.py), then trained on with PPO.
@@ -54,6 +57,21 @@ class TeacherGains:
     place: float = 0.5  # share of the pelvis's horizontal position error
     place_vel: float = 0.3  # s, times the pelvis's horizontal velocity error
     feedforward: float = 1.0  # share of the reference's inverse-dynamics hinge torques added to the feedback
+    # Share of the body's weight added to the pelvis force. The inverse dynamics above has contacts off, so the
+    # floor's part (the weight) is left to the feedback, and the stance knees carried it by sagging 3-9 mm below
+    # the reference. All of it (1.0) lifted the pelvis 4-8 mm above and fell on every stepping clip; 0.1-0.5
+    # tracked 29-34 of the 63 stepping validation clips (none: 28), 0.25 the most.
+    weight: float = 0.25
+    # Extra vertical damping toward the reference's pelvis velocity, outside max_force: a landing foot bounced the
+    # body up at 0.5-0.7 m/s into a hop of 0.1-0.3 s, after which it lagged or fell. Inside the capped force it
+    # changed nothing; outside, 300 / 600 / 800 / 1000 / 2000 N s/m tracked 34 / 37 / 37 / 35 / 34 of the 63
+    # stepping validation clips (34 without).
+    kd_z: float = 700.0
+    # N down on an unloaded foot that the reference has on the floor. With the two terms above, a standing body
+    # shoved backwards balanced on one foot, the other hovering 3-7 mm up (the swing pull on it: 5-11 N), and
+    # drifted 0.66 m off its spot (tests/test_policy_teacher.py); with 300 N it ends 0.017 m off. Stepping clips:
+    # 36 of 63 on validation (without: 36), 34 on test (35).
+    plant: float = 300.0
 
 
 class BalanceTeacher:
@@ -71,6 +89,7 @@ class BalanceTeacher:
             acts = np.flatnonzero(np.isin(m.jnt_bodyid[m.actuator_trnid[:, 0]], chain))
             self.legs.append((set(bodies), m.body(f"{side}_ankle").id, acts, act_dof[acts]))
         self.kp = env.spec.kp
+        self.mass = float(m.body_subtreemass[env.pelvis])
         self.ankles = [env.spec.joint_names.index(f"{s}_ankle") for s in ("left", "right")]
         # the ankle's height when its foot is flat on the floor, as the references have it
         self.ankle_stand = float(np.percentile(env.refs.pos[:, self.ankles, 2], 5))
@@ -141,6 +160,7 @@ class BalanceTeacher:
                 tau += g.feedforward * self.tau_ref[f]
             if stance.any():
                 w = self.wrench(d, env.refs.qpos[f], env.refs.qvel[f])
+                w[2] += g.weight * self.mass * 9.81 + g.kd_z * (env.refs.qvel[f, 2] - d.qvel[2])
                 share = np.where(stance, load, 0.0)
                 share /= share.sum()
                 for k in np.flatnonzero(stance):
@@ -155,6 +175,8 @@ class BalanceTeacher:
                 mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, ankle, vel, 0)
                 fs = g.swing_kp * (targets[k] - d.xpos[ankle]) + g.swing_kd * (env.refs.vel[f, self.ankles[k]] - vel[3:])
                 fs *= min(1.0, g.swing_max / max(np.linalg.norm(fs), 1e-9))
+                if not swing[k]:
+                    fs[2] -= g.plant
                 mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[ankle], ankle)
                 tau[acts_k] += self.jac_p[:, dofs_k].T @ fs
             acts[i] = tau / self.kp / env.spec.action_scale
