@@ -103,3 +103,23 @@ def test_distilled_student_follows_the_teacher(standing):
         obs = check.step(act)[0]
         check.drain_transitions()
     assert np.mean(err) < 0.25 * np.mean(scale), (np.mean(err), np.mean(scale))
+
+
+def pelvis_height_error(spec, refs, weight: float) -> float:
+    """Mean pelvis height minus the reference's (m) over the second of 2 s of standing, teacher with that weight share."""
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=2, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
+    env.start_at(np.arange(2))
+    teacher, err = BalanceTeacher(env, TeacherGains(weight=weight)), []
+    for t in range(60):
+        frames = env._clip_frame(np.arange(2), 1)
+        env.step(teacher.actions())
+        if t >= 30:
+            err += [d.qpos[2] - refs.qpos[f, 2] for d, f in zip(env.datas, frames)]
+    return float(np.mean(err))
+
+
+def test_the_weight_share_lifts_the_stance_legs(standing):
+    # measured: 3.7 mm below the reference with no share, 3.6 mm below at the default 0.25, 4.3 mm above with all of it
+    spec, refs = standing
+    none, full = pelvis_height_error(spec, refs, 0.0), pelvis_height_error(spec, refs, 1.0)
+    assert none < -0.002 < 0.002 < full, (none, full)
