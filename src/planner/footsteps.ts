@@ -22,8 +22,6 @@
  * bodies are not the page's). groundFeet puts a standing plan's feet on the floor for the IK only: legs changed
  * in the plan itself, which is the planner's next history, weakened its answers (in the page's closed-loop
  * tests "wave back" failed, its plans' wrists 0.6–0.8 m below the head).
- *
- * A plan's pelvis may not sink below 0.85 of standing (holdUp): the plans drifted into a squat after the actor's push.
  */
 
 import * as THREE from 'three';
@@ -43,12 +41,6 @@ const CREEP_M = 0.05;
 const CREEP_FROM_M = 0.005;
 /** m: a standing reference's ankle this far off the floor, up or down, is put on it (groundFeet) */
 const FLOOR_M = 0.001;
-/**
- * × the rest pose's pelvis height: the lowest a plan's pelvis may go (holdUp). The data set's reactors go down to
- * 0.85 of standing (a punch's lunge; every other kind stays above 0.90); the plans after the actor's push in the
- * page sank to 0.56 of it over 30 s, with PD + assist too (docs/policy/README.md).
- */
-const CROUCH_FRAC = 0.85;
 
 interface Leg {
   hip: number;
@@ -149,25 +141,6 @@ export class FootSteps {
       });
     }
     return true;
-  }
-
-  /**
-   * Lifts each frame whose pelvis is below CROUCH_FRAC of its rest height back up to it: the whole body but the
-   * legs goes up, and each leg is solved from the raised hip onto the ankle where it was. The plan is the planner's
-   * next history, so a crouch it drifts into does not feed on itself. Returns whether any frame was lifted.
-   */
-  holdUp(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): boolean {
-    const low = CROUCH_FRAC * this.skel.rest[1];
-    let lifted = false;
-    for (let t = 0; t < F; t++) {
-      const o = t * frameSize + offset, dy = low - a[o + 1];
-      if (!(dy > 0)) continue;
-      lifted = true;
-      const ankles = SIDES.map((s) => a[o + 3 * this.legs[s].ankle + 1]);
-      for (let j = 0; j < this.skel.nJoints; j++) a[o + 3 * j + 1] += dy;
-      SIDES.forEach((s, i) => this.putDown(a, o, s, ankles[i]));
-    }
-    return lifted;
   }
 
   /** Each foot that a non-stepping plan lifts by CREEP_FROM_M–CREEP_M: on the floor under the plan's ankle, its yaw kept. */

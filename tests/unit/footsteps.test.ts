@@ -182,37 +182,6 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
     expect(Math.max(...referenceAnkles(lifted).map((h) => h[0])) - stand).toBeGreaterThan(0.07);
   });
 
-  it('holdUp: a plan that sinks below 0.85 of standing is lifted back, its feet where they were; a higher one is left', () => {
-    const rest = skel.rest[1], low = 0.85 * rest;
-    // standing, then everything but the legs sinking 0.4 m over the plan (a crouch the legs are not solved for)
-    const sinking = frames(F, () => 0);
-    for (let t = 0; t < F; t++)
-      for (let j = 0; j < J; j++) if (!LEGS.includes(j)) sinking[t * J3 + 3 * j + 1] -= (0.4 * t) / (F - 1);
-    const own = sinking.slice();
-    expect(new FootSteps(skel).holdUp(sinking, F, J3, 0)).toBe(true);
-    for (let t = 0; t < F; t++) {
-      const o = t * J3, dy = Math.max(0, low - own[o + 1]);
-      expect(sinking[o + 1]).toBeGreaterThanOrEqual(low - 1e-9);
-      for (const j of ANKLES) for (let c = 0; c < 3; c++) expect(sinking[o + 3 * j + c]).toBeCloseTo(own[o + 3 * j + c], 9);
-      for (let j = 0; j < J; j++) {
-        if (LEGS.includes(j)) continue; // the rest of the body goes straight up by the pelvis's deficit
-        expect(sinking[o + 3 * j]).toBe(own[o + 3 * j]);
-        expect(sinking[o + 3 * j + 1]).toBeCloseTo(own[o + 3 * j + 1] + dy, 12);
-      }
-      if (dy === 0) {
-        expect([...sinking.subarray(o, o + J3)]).toEqual([...own.subarray(o, o + J3)]); // not lifted: untouched
-        continue;
-      }
-      for (const s of ['left', 'right']) // lifted: legs solved with the skeleton's bones
-        for (const [p, c] of [['hip', 'knee'], ['knee', 'ankle']])
-          expect(len(sinking, o, id(`${s}_${p}`), id(`${s}_${c}`))).toBeCloseTo(len(frames(1, () => 0), 0, id(`${s}_${p}`), id(`${s}_${c}`)), 9);
-    }
-    expect(own[(F - 1) * J3 + 1]).toBeLessThan(low - 0.2); // the test's last frame is deep enough to mean something
-    const upright = frames(F, () => 0), before = upright.slice();
-    expect(new FootSteps(skel).holdUp(upright, F, J3, 0)).toBe(false);
-    expect([...upright]).toEqual([...before]);
-  });
-
   it('two people per frame: only the reactor\'s legs change', () => {
     const both = (a: Float64Array, n: number) => {
       const out = new Float64Array(n * 2 * J3);

@@ -174,7 +174,6 @@ export class PlannerEngine {
     const future = rep.recover(rep.denormalise(z), sc.future, tf);
     rep.anchorReactor(future, req.history, sc.history);
     const reactor = sc.people.reactor * skeleton.nJoints * 3;
-    this.steps.holdUp(future, sc.future, rep.frameSize, reactor);
     // the planner's walks glide; a simulated body needs steps (src/planner/footsteps.ts)
     const stepped = this.steps.apply(future, sc.future, req.history, sc.history, rep.frameSize, reactor);
     // the IK's input: a standing plan's feet on the floor as the reference will have them; `future` stays the
