@@ -57,16 +57,23 @@ def test_teacher_recovers_from_a_shove_that_fells_the_pd_tracker(standing, force
     assert offset < 0.05, f"pelvis ended {offset:.3f} m from where it stood"
 
 
-def joint_error(spec, refs, feedforward: float) -> float:
-    """Mean |hinge angle - reference| (rad) over 3 s of the teacher tracking swaying references."""
+def tracked(spec, refs, gains: TeacherGains, steps: int):
+    """The teacher with `gains` tracking both clips of refs from their first frame, no assist: after each control step,
+    (step, env, the reference frame each env was sent to)."""
     env = TrackingEnv(spec, refs, EnvConfig(num_envs=2, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
     env.start_at(np.arange(2))
-    teacher, err = BalanceTeacher(env, TeacherGains(feedforward=feedforward)), []
-    for _ in range(90):
+    teacher = BalanceTeacher(env, gains)
+    for t in range(steps):
         frames = env._clip_frame(np.arange(2), 1)
         env.step(teacher.actions())
-        err += [np.abs(d.qpos[env.act_qpos] - refs.qpos[f, env.act_qpos]).mean() for d, f in zip(env.datas, frames)]
-    return float(np.mean(err))
+        yield t, env, frames
+
+
+def joint_error(spec, refs, feedforward: float) -> float:
+    """Mean |hinge angle - reference| (rad) over 3 s of the teacher tracking swaying references."""
+    return float(np.mean([np.abs(d.qpos[env.act_qpos] - refs.qpos[f, env.act_qpos]).mean()
+                          for _, env, frames in tracked(spec, refs, TeacherGains(feedforward=feedforward), 90)
+                          for d, f in zip(env.datas, frames)]))
 
 
 def test_inverse_dynamics_feedforward_cuts_the_joint_error():
@@ -107,15 +114,8 @@ def test_distilled_student_follows_the_teacher(standing):
 
 def pelvis_height_error(spec, refs, weight: float) -> float:
     """Mean pelvis height minus the reference's (m) over the second of 2 s of standing, teacher with that weight share."""
-    env = TrackingEnv(spec, refs, EnvConfig(num_envs=2, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
-    env.start_at(np.arange(2))
-    teacher, err = BalanceTeacher(env, TeacherGains(weight=weight)), []
-    for t in range(60):
-        frames = env._clip_frame(np.arange(2), 1)
-        env.step(teacher.actions())
-        if t >= 30:
-            err += [d.qpos[2] - refs.qpos[f, 2] for d, f in zip(env.datas, frames)]
-    return float(np.mean(err))
+    return float(np.mean([d.qpos[2] - refs.qpos[f, 2] for t, env, frames in tracked(spec, refs, TeacherGains(weight=weight), 60)
+                          if t >= 30 for d, f in zip(env.datas, frames)]))
 
 
 def test_the_weight_share_lifts_the_stance_legs(standing):
