@@ -15,7 +15,7 @@
 // tries were too often red for a gate. Measured: the handshake passed 30 of 31 (sessions 9–10); in session 12
 // a fresh-clone CI run failed "wave back" (the plans never raised a wrist: -0.295 m) and 1 of 3 local runs
 // failed "calm" (0.387 m).
-// HUMANX_DEBUG=1 prints the handshake's walk-up and reach frame by frame.
+// HUMANX_DEBUG=1 prints the handshake's walk-up and reach, and the calm trace, frame by frame.
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
@@ -62,7 +62,7 @@ function trace(page, { seconds = Infinity, clipTail = null } = {}) {
       // and how close its wrists come to the actor's right wrist now: tells a plan that did not reach from a body that did not follow
       const aw = s.actor.joints[J.right_wrist];
       const planHand = plan ? Math.min(...plan.reactor.flatMap((f) => [f[J.left_wrist], f[J.right_wrist]].map((w) => Math.hypot(w[0] - aw[0], w[1] - aw[1], w[2] - aw[2])))) : null;
-      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, planHand, assist: s.tracker.assistForce, touch: s.contacts.reactorActor, clip: s.clip ? s.clip.time : null, source: s.actorSource });
+      out.push({ t: s.simTime, r: s.reactor.joints, a: s.actor.joints, resets: s.resetCount, plans: s.planner.plansMade, mode: s.planner.mode, steps: s.planner.steps, stride: s.planner.stride, planAbove, planHead, planHand, planPelvis: plan ? plan.reactor[0][J.pelvis] : null, assist: s.tracker.assistForce, touch: s.contacts.reactorActor, clip: s.clip ? s.clip.time : null, source: s.actorSource });
       if (clipTail !== null && clipEnd === null && (!s.clip || s.clip.done)) clipEnd = s.simTime;
       if (s.simTime - t0 >= seconds || (clipEnd !== null && s.simTime - clipEnd >= clipTail)) return out;
     }
@@ -209,8 +209,12 @@ async function stayCalm(page) {
   const actorMoved = Math.max(...tr.map((f) => dist(f.a[J.pelvis], tr[0].a[J.pelvis])));
   const plans = tr.at(-1).plans - tr[0].plans;
   const minHead = Math.min(...tr.map((f) => f.r[J.head][1]));
+  // the followed plans' own drift and lowest head: tell a plan that walked or crouched from a body that slid or sank
+  const planDrift = Math.max(...tr.map((f) => (f.planPelvis ? flat(f.planPelvis, p0) : 0)));
+  const planHead = Math.min(...tr.map((f) => f.planHead ?? Infinity));
   const used = [...new Set(tr.map((f) => `${f.steps}/${f.stride}`))];
-  console.log(`calm: largest pelvis drift ${drift.toFixed(3)} m in ${(tr.at(-1).t - tr[0].t).toFixed(1)} s over ${plans} plans (DDIM steps/stride used: ${used}); lowest head ${minHead.toFixed(2)} m`);
+  if (process.env.HUMANX_DEBUG) console.log(`calm (s: head/plan's head/drift/plan's drift/assist N/contacts): ${tr.map((f) => `${(f.t - tr[0].t).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.planHead?.toFixed(2)}/${flat(f.r[J.pelvis], p0).toFixed(2)}/${f.planPelvis ? flat(f.planPelvis, p0).toFixed(2) : '-'}/${f.assist.toFixed(0)}/${f.touch}`).join(' ')}`);
+  console.log(`calm: largest pelvis drift ${drift.toFixed(3)} m in ${(tr.at(-1).t - tr[0].t).toFixed(1)} s over ${plans} plans (in the plans ${planDrift.toFixed(3)} m; DDIM steps/stride used: ${used}); lowest head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m); resets ${tr.at(-1).resets - tr[0].resets}`);
   assert.ok(actorMoved < 0.02, `the actor moved ${actorMoved} m`);
   assert.ok(flat(tr[0].r[J.pelvis], [0, 0, 0]) < 0.1 && flat(tr[0].a[J.pelvis], tr[0].r[J.pelvis]) > 1.4, 'the reactor stands at home, facing the actor 1.5 m away');
   assert.ok(plans >= 10, `only ${plans} plans in ${CALM_S} s: the planner was not driving the reactor`);
