@@ -165,7 +165,8 @@ export class PlannerClient {
   private framesSince = 0;
   private current: Float64Array;
   private text: Float32Array | null = null;
-  private inFlight: { id: number; sentAt: number; simSent: number; histEnd: number; prompted: boolean } | null = null;
+  /** the plan asked for and not answered yet; stale: asked before a reset, so its answer is dropped */
+  private inFlight: { id: number; sentAt: number; simSent: number; histEnd: number; prompted: boolean; stale: boolean } | null = null;
   private nextId = 1;
   private fastRun = 0;
   /** failures since the last plan: what the back-off and giving up count */
@@ -195,10 +196,14 @@ export class PlannerClient {
     if (s.seq < 0 || this.disposed) return;
     this.simTime = s.simTime;
     if (s.resetCount !== this.lastReset) {
-      // after a reset the body jumped: a history spanning the jump would be a teleport
+      // after a reset the body jumped: a history spanning the jump would be a teleport. So would the plan in
+      // flight, planned from before it: followed, it dragged the body back towards its old place with the
+      // assist at its cap (in the page's calm test the reactor fell to a 0.72 m head within 0.5 s), and as
+      // the next history its old posture carried a crouch through the reset
       this.lastReset = s.resetCount;
       this.filled = 0;
       this.plan = this.previous = null;
+      if (this.inFlight) this.inFlight.stale = true;
     }
     if (s.controlStep !== this.lastStep) {
       const n = this.filled === 0 ? this.opts.sidecar.history : Math.min(this.opts.sidecar.history, Math.max(1, s.controlStep - this.lastStep));
@@ -387,13 +392,14 @@ export class PlannerClient {
     } else if (m.type === 'error') {
       if (m.fatal) this.fail(m.reason, m.file);
     } else if (m.type === 'plan' && this.inFlight?.id === m.id) {
-      this.accept(m);
+      if (this.inFlight.stale) this.inFlight = null;
+      else this.accept(m);
     }
   }
 
   private request(): void {
     const id = this.nextId++;
-    this.inFlight = { id, sentAt: performance.now(), simSent: this.simTime, histEnd: this.lastFrameTime, prompted: this.text !== null };
+    this.inFlight = { id, sentAt: performance.now(), simSent: this.simTime, histEnd: this.lastFrameTime, prompted: this.text !== null, stale: false };
     this.framesSince = 0;
     const history = this.history.slice();
     const msg: ToPlanner = { type: 'plan', id, history, text: this.text, steps: this.steps, seed: id };

@@ -97,3 +97,59 @@ describe('the history across plan switches: cross-faded as the physics reference
     c.dispose();
   });
 });
+
+// A reset moves the body; the plan asked for before it was planned from where the body was. In the page's calm
+// test, followed after the reset, it dragged the reactor towards its old place with the assist at its cap.
+describe('a reset: the plan in flight from before it is dropped', () => {
+  const read = (p: string) => readFileSync(new URL(p, import.meta.url), 'utf8');
+  const skel = parseSkeletonText(read('../../public/models/skeleton.json'), 'skeleton.json');
+  const sc = parseSidecarText(read('../../public/models/planner.json'), 'planner.json');
+  const J3 = skel.nJoints * 3, P = Object.keys(sc.people).length;
+
+  it('its answer is not followed; the next plan is asked for from the body after the reset', async () => {
+    let listener: ((ev: { data: FromPlanner }) => void) | null = null;
+    const asked: { id: number; history: Float32Array }[] = [];
+    const worker: WorkerLike = {
+      addEventListener: (type, fn) => void (type === 'message' && (listener = fn)),
+      terminate: () => void (listener = null),
+      postMessage: (m: unknown) => {
+        const msg = m as ToPlanner;
+        if (msg.type === 'init') queueMicrotask(() => listener?.({ data: { type: 'ready', backend: 'wasm', threads: 1, callMs: 1 } }));
+        if (msg.type === 'plan') asked.push({ id: msg.id, history: msg.history });
+      },
+    };
+    const answer = (id: number) => listener?.({ data: {
+      type: 'plan', id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 },
+      future: new Float64Array(sc.future * P * J3), reference: new Float64Array(sc.future * (7 + skel.nHinges)),
+    } });
+    const state = createState(layoutForSkeleton(skel));
+    state.seq = 1;
+    state.reactorJoints.fill(2); // the body before the reset
+    const pushed: number[] = [];
+    const physics = { pushReference: () => void pushed.push(state.resetCount), clearReference: () => {}, read: () => state };
+    const c = new PlannerClient({
+      model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel, physics,
+      createWorker: () => worker, standby: false,
+    });
+    const step = async () => {
+      state.controlStep += 1;
+      state.simTime += 1 / sc.fps;
+      c.update(state);
+      await new Promise((r) => setTimeout(r, 0));
+    };
+    while (asked.length < 1) await step();
+    state.resetCount += 1;
+    state.reactorJoints.fill(0); // stood up elsewhere
+    await step();
+    answer(asked[0].id);
+    expect(c.plansMade).toBe(0);
+    expect(pushed).toEqual([]);
+    while (asked.length < 2) await step();
+    const at = sc.people.reactor * J3;
+    expect(asked[1].history[at]).toBe(0); // planned from the body after the reset
+    answer(asked[1].id);
+    expect(c.plansMade).toBe(1);
+    expect(pushed).toEqual([1]);
+    c.dispose();
+  });
+});
