@@ -195,19 +195,6 @@ def _angle_to(c, p, f, point):
     return abs((np.arctan2(d[0], d[2]) - _facing(c, p, f) + np.pi) % (2 * np.pi) - np.pi)
 
 
-def test_a_handshake_begun_too_close_backs_up_facing_the_actor():
-    """Handshakes start from 0.4 m (generator 1.4): closer than shaking distance, the reactor steps back, facing the
-    actor all along, and the hands still meet. Seeds 12 and 24 start at 0.41 and 0.42 m and end at 0.77 and 0.74 m."""
-    for seed in (12, 24):
-        c = generate_clip("handshake", seed)
-        gap = np.linalg.norm(c.positions[:, 0, 0, [0, 2]] - c.positions[:, 1, 0, [0, 2]], axis=-1)
-        assert gap[0] < 0.5 and gap[-1] > gap[0] + 0.2, (seed, gap[0], gap[-1])
-        away = max(_angle_to(c, 1, f, c.positions[f, 0, 0]) for f in range(c.frames))
-        assert away < np.radians(45), (seed, np.degrees(away))
-        w = _j(c, "right_wrist")
-        assert np.linalg.norm(c.positions[:, 0, w] - c.positions[:, 1, w], axis=-1).min() < 0.12
-
-
 def test_hug_arms_go_around_the_other(clips):
     for c in clips["hug"]:
         s3 = _j(c, "spine3")

@@ -10,7 +10,7 @@ from ..clip import Clip
 from .kinds import SCRIPTS, T_MAX, T_MIN, make_scene
 from .prompts import texts_for
 
-GENERATOR_VERSION = "procedural-1.4"  # 1.1: the idle kind; 1.2: the pelvis balances on the stance foot; 1.3: so does the whole body's zero-moment point (motion.py); 1.4: handshakes from 0.4 m, backing up to shaking distance
+GENERATOR_VERSION = "procedural-1.3"  # 1.1: the idle kind; 1.2: the pelvis balances on the stance foot; 1.3: so does the whole body's zero-moment point (motion.py)
 KINDS = tuple(SCRIPTS)
 
 

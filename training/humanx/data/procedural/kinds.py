@@ -83,15 +83,11 @@ def _finish_gaze(sc: Scene, actor_target=None, actor_w=None, reactor_target=None
 
 
 def _square_up(sc: Scene, who: Person, other: Person, f0: int, dist: float, shift: float = 0.0, **kw) -> int:
-    """Walk to `dist` metres in front of the other person (and `shift` to the side) and face them.
-
-    Closer than that already, back up facing them (people do not turn their back to step away).
-    """
+    """Walk to `dist` metres in front of the other person (and `shift` to the side) and face them."""
     c, o = who.center(f0), other.center(other.free)  # where the other will stand
     u = (o - c) / max(np.linalg.norm(o - c), 1e-6)
     goal = o - u * dist + heading(float(yaw_of(u)) + np.pi / 2) * shift
-    yaw = float(yaw_of(u))
-    return who.walk_to(f0, goal[[0, 2]], yaw, face_yaw=yaw if np.dot(goal - c, u) < 0 else None, **kw)
+    return who.walk_to(f0, goal[[0, 2]], float(yaw_of(u)), **kw)
 
 
 def _wave_arm(p: Person, side: int, f0: int, dur: float, rng) -> int:
@@ -650,9 +646,7 @@ def idle(sc: Scene) -> None:
 # kind -> (script, start distance range in metres)
 SCRIPTS = {
     "wave": (wave, (1.8, 3.0)),
-    # from 0.4 m: the page's person may step in closer than shaking distance before offering a hand; a planner
-    # that had only seen handshakes from afar closed in to 0.22 m there and sank into a crouch (pelvis 0.64 m)
-    "handshake": (handshake, (0.4, 2.6)),
+    "handshake": (handshake, (1.3, 2.6)),
     "high_five": (high_five, (1.2, 2.4)),
     "push": (push, (1.2, 2.2)),
     "bow": (bow, (1.4, 2.6)),
