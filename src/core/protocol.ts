@@ -309,6 +309,11 @@ export type ToWorker =
       t0?: number;
       /** true: drop what is queued first; false: append after the last queued frame */
       replace: boolean;
+      /**
+       * the reactor's reset count the frames were planned from; fewer than the worker's: planned before a reset
+       * that has happened since, and dropped (followed, they dragged the body back to where it was)
+       */
+      resets?: number;
     }
   /**
    * the plan's actor part ŷ for the tracking policy: n × nJoints × 3 Y-up joint positions at

@@ -186,12 +186,12 @@ export class PhysicsClient {
    * Queues reference frames (30 fps; each root pos 3, root quat 4, hinges nHinges; Y-up).
    * t0: sim time of frames[0] (default: the next control step). replace: drop what is queued.
    */
-  pushReference(frames: Float64Array, opts: { t0?: number; replace?: boolean } = {}): void {
+  pushReference(frames: Float64Array, opts: { t0?: number; replace?: boolean; resets?: number } = {}): void {
     const size = referenceFrameSize(this.skeleton.nHinges);
     if (frames.length === 0 || frames.length % size !== 0)
       throw new Error(`pushReference: frames must be a non-empty multiple of ${size} floats, got ${frames.length}`);
     if (!frames.every(Number.isFinite)) throw new Error('pushReference: frames contain NaN or infinity');
-    const msg: ToWorker = { type: 'reference', frames: frames.slice(), t0: opts.t0, replace: opts.replace ?? true };
+    const msg: ToWorker = { type: 'reference', frames: frames.slice(), t0: opts.t0, replace: opts.replace ?? true, resets: opts.resets };
     if (msg.replace) this.references = [];
     this.references.push({ ...msg, frames: msg.frames.slice() });
     this.post(msg, [msg.frames.buffer]);

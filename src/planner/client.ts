@@ -30,7 +30,7 @@ export interface WorkerLike {
 
 /** What the planner needs of the physics client. */
 export interface ReferenceSink {
-  pushReference(frames: Float64Array, opts: { t0?: number; replace?: boolean }): void;
+  pushReference(frames: Float64Array, opts: { t0?: number; replace?: boolean; resets?: number }): void;
   /** the plan's actor part ŷ (F × J × 3), for the tracking policy */
   pushActorPlan?(joints: Float64Array, t0: number): void;
   clearReference(): void;
@@ -165,8 +165,8 @@ export class PlannerClient {
   private framesSince = 0;
   private current: Float64Array;
   private text: Float32Array | null = null;
-  /** the plan asked for and not answered yet; stale: asked before a reset, so its answer is dropped */
-  private inFlight: { id: number; sentAt: number; simSent: number; histEnd: number; prompted: boolean; stale: boolean } | null = null;
+  /** the plan asked for and not answered yet; resets: the reset count its history saw; stale: a reset seen since, so its answer is dropped */
+  private inFlight: { id: number; sentAt: number; simSent: number; histEnd: number; prompted: boolean; resets: number; stale: boolean } | null = null;
   private nextId = 1;
   private fastRun = 0;
   /** failures since the last plan: what the back-off and giving up count */
@@ -399,7 +399,7 @@ export class PlannerClient {
 
   private request(): void {
     const id = this.nextId++;
-    this.inFlight = { id, sentAt: performance.now(), simSent: this.simTime, histEnd: this.lastFrameTime, prompted: this.text !== null, stale: false };
+    this.inFlight = { id, sentAt: performance.now(), simSent: this.simTime, histEnd: this.lastFrameTime, prompted: this.text !== null, resets: this.lastReset, stale: false };
     this.framesSince = 0;
     const history = this.history.slice();
     const msg: ToPlanner = { type: 'plan', id, history, text: this.text, steps: this.steps, seed: id };
@@ -423,7 +423,8 @@ export class PlannerClient {
     const next: TimedReference = { frames: m.reference, t0: req.histEnd + 1 / fps };
     const reference = blendPlans(next, this.plan?.reference ?? null, this.current, now, this.size, fps, this.settings.fade);
     if (this.settings.enabled) {
-      this.opts.physics.pushReference(reference.frames, { t0: reference.t0, replace: true });
+      // a reset the physics has made but this thread not yet seen: the worker drops the frames (protocol.ts)
+      this.opts.physics.pushReference(reference.frames, { t0: reference.t0, replace: true, resets: req.resets });
       this.opts.physics.pushActorPlan?.(this.actorPart(m.future), next.t0);
     }
     const plan: Plan = {

@@ -1,6 +1,6 @@
 /** PhysicsClient against the real worker (in a Node worker thread) and the real MuJoCo WASM. */
 import { afterEach, beforeAll, describe, expect, test } from 'vitest';
-import { POSE } from '../../src/core/protocol';
+import { POSE, referenceFrameSize } from '../../src/core/protocol';
 import { PhysicsClient, PhysicsLoadError, type PhysicsEvents } from '../../src/physics/client';
 import { XML_FILE, skeleton, xml } from './mujoco';
 import { nodeWorker, workerBundle } from './node-worker';
@@ -76,6 +76,26 @@ describe('PhysicsClient + worker', () => {
     expect(e.count).toBe(1);
     await until(() => c.read().resetCount === 1, 3000, 'reset count');
     expect(c.read().raw.every(Number.isFinite)).toBe(true);
+  });
+
+  test('reference frames planned before a reset the worker has made since are dropped; later ones are followed', async () => {
+    const c = (client = await start());
+    await until(() => c.read().simTime > 0.3, 5000, 'running');
+    c.resetReactor();
+    await until(() => c.read().resetCount === 1, 3000, 'requested reset');
+    // the standing reactor's own state, moved 0.4 m along x, for 1 s
+    const size = referenceFrameSize(skeleton.nHinges), here = c.read().reactorState.slice(0, size), x0 = here[0];
+    const frames = new Float64Array(30 * size);
+    for (let f = 0; f < 30; f++) frames.set(here, f * size), (frames[f * size] = x0 + 0.4);
+    const after = async () => {
+      const t = c.read().simTime;
+      await until(() => c.read().simTime > t + 1, 5000, '1 s of sim time');
+      return c.read().reactorJoints[0] - x0;
+    };
+    c.pushReference(frames, { replace: true, resets: 0 });
+    expect(Math.abs(await after())).toBeLessThan(0.05);
+    c.pushReference(frames, { replace: true, resets: 1 });
+    expect(await after()).toBeGreaterThan(0.2);
   });
 
   for (const mode of ['throw', 'hang'] as const) {
