@@ -215,7 +215,8 @@ async function crowded(page) {
   const planHead = Math.min(...[...near, ...away].map((f) => f.planHead ?? Infinity));
   if (process.env.HUMANX_DEBUG) console.log(`crowded (s: head/plan's head/gap/assist N/contacts): ${[...near, ...away].map((f) => `${(f.t - near[0].t).toFixed(2)}:${f.r[J.head][1].toFixed(2)}/${f.planHead?.toFixed(2)}/${gap(f).toFixed(2)}/${f.assist.toFixed(0)}/${f.touch}`).join(' ')}`);
   console.log(`crowded: the person ${gap(near[0]).toFixed(2)} m away; the reactor's pelvis came to ${closest.toFixed(3)} m of theirs; they ended ${last.toFixed(2)} m apart; lowest head ${minHead.toFixed(2)} m (in the plans ${planHead.toFixed(2)} m; standing ${standing.toFixed(2)})`);
-  assert.ok(gap(near[0]) < CROWD_M + 0.1, `the actor did not step in (${gap(near[0]).toFixed(2)} m)`);
+  // where they were sent (the reactor may have stepped back meanwhile: that is allowed)
+  assert.ok(flat(near[0].a[J.pelvis], [r0[0], 0, r0[2] + CROWD_M]) < 0.1, `the actor did not step in (pelvis at ${near[0].a[J.pelvis].map((v) => v.toFixed(2))})`);
   const failures = [];
   if (away.at(-1).resets !== s0.resetCount) failures.push('the reactor fell or was reset');
   if (!(closest >= KEEP_M)) failures.push(`the reactor closed in to ${closest.toFixed(3)} m, want >= ${KEEP_M} m`);
