@@ -16,7 +16,8 @@
 // Each gets one retry from a fresh start (twoTries), which a model that does not answer still fails: single
 // tries were too often red for a gate. Measured: the handshake passed 30 of 31 (sessions 9–10); in session 12
 // a fresh-clone CI run failed "wave back" (the plans never raised a wrist: -0.295 m) and 1 of 3 local runs
-// failed "calm" (0.387 m).
+// failed "calm" (0.387 m). Session 17 found the cause of most first-try failures of "wave back" and "calm" after the
+// handshake: a plan asked for before a reset was followed after it (docs/planner/README.md; dropped since).
 // HUMANX_DEBUG=1 prints the handshake's walk-up and reach, and the crowded and calm traces, frame by frame.
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
