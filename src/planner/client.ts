@@ -165,8 +165,8 @@ export class PlannerClient {
   private framesSince = 0;
   private current: Float64Array;
   private text: Float32Array | null = null;
-  /** the plan asked for and not answered yet; resets: the reset count its history saw; stale: a reset seen since, so its answer is dropped */
-  private inFlight: { id: number; sentAt: number; simSent: number; histEnd: number; prompted: boolean; resets: number; stale: boolean } | null = null;
+  /** the plan asked for and not answered yet; resets: the reset count its history saw (a reset seen since: its answer is dropped) */
+  private inFlight: { id: number; sentAt: number; simSent: number; histEnd: number; prompted: boolean; resets: number } | null = null;
   private nextId = 1;
   private fastRun = 0;
   /** failures since the last plan: what the back-off and giving up count */
@@ -203,7 +203,6 @@ export class PlannerClient {
       this.lastReset = s.resetCount;
       this.filled = 0;
       this.plan = this.previous = null;
-      if (this.inFlight) this.inFlight.stale = true;
     }
     if (s.controlStep !== this.lastStep) {
       const n = this.filled === 0 ? this.opts.sidecar.history : Math.min(this.opts.sidecar.history, Math.max(1, s.controlStep - this.lastStep));
@@ -392,14 +391,14 @@ export class PlannerClient {
     } else if (m.type === 'error') {
       if (m.fatal) this.fail(m.reason, m.file);
     } else if (m.type === 'plan' && this.inFlight?.id === m.id) {
-      if (this.inFlight.stale) this.inFlight = null;
+      if (this.inFlight.resets !== this.lastReset) this.inFlight = null;
       else this.accept(m);
     }
   }
 
   private request(): void {
     const id = this.nextId++;
-    this.inFlight = { id, sentAt: performance.now(), simSent: this.simTime, histEnd: this.lastFrameTime, prompted: this.text !== null, resets: this.lastReset, stale: false };
+    this.inFlight = { id, sentAt: performance.now(), simSent: this.simTime, histEnd: this.lastFrameTime, prompted: this.text !== null, resets: this.lastReset };
     this.framesSince = 0;
     const history = this.history.slice();
     const msg: ToPlanner = { type: 'plan', id, history, text: this.text, steps: this.steps, seed: id };

@@ -1,6 +1,6 @@
 import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
-import { createState, layoutForSkeleton } from '../../src/core/protocol';
+import { createState, layoutForSkeleton, referenceFrameSize } from '../../src/core/protocol';
 import { parseSkeletonText } from '../../src/core/skeleton';
 import { PlannerClient, type WorkerLike } from '../../src/planner/client';
 import { trustPlan } from '../../src/planner/history';
@@ -41,29 +41,37 @@ describe('trustPlan: the planner sees its own plan, moved to where the body is',
   });
 });
 
+const read = (p: string) => readFileSync(new URL(p, import.meta.url), 'utf8');
+const skel = parseSkeletonText(read('../../public/models/skeleton.json'), 'skeleton.json');
+const sc = parseSidecarText(read('../../public/models/planner.json'), 'planner.json');
+const J3 = skel.nJoints * 3, P = Object.keys(sc.people).length;
+
+/** A planner worker that is ready at once and hands each plan request to onPlan; deliver() answers for it. */
+function scriptedWorker(onPlan: (m: Extract<ToPlanner, { type: 'plan' }>) => void) {
+  let listener: ((ev: { data: FromPlanner }) => void) | null = null;
+  const deliver = (m: FromPlanner) => listener?.({ data: m });
+  const worker: WorkerLike = {
+    addEventListener: (type, fn) => void (type === 'message' && (listener = fn)),
+    terminate: () => void (listener = null),
+    postMessage: (m: unknown) => {
+      const msg = m as ToPlanner;
+      if (msg.type === 'init') queueMicrotask(() => deliver({ type: 'ready', backend: 'wasm', threads: 1, callMs: 1 }));
+      if (msg.type === 'plan') onPlan(msg);
+    },
+  };
+  return { worker, deliver };
+}
+
 // The history across a plan switch, on PlannerClient with a scripted worker whose every plan holds the
 // reactor still at its own place (plan n at x = 0.02·n, all within the deadband): plans answer `LATE`
 // control steps after they are asked for, one step before the next request is due.
 describe('the history across plan switches: cross-faded as the physics reference is', () => {
-  const read = (p: string) => readFileSync(new URL(p, import.meta.url), 'utf8');
-  const skel = parseSkeletonText(read('../../public/models/skeleton.json'), 'skeleton.json');
-  const sc = parseSidecarText(read('../../public/models/planner.json'), 'planner.json');
-  const J3 = skel.nJoints * 3, P = Object.keys(sc.people).length, STEP = 0.02;
+  const STEP = 0.02;
 
   it('no frame-to-frame jump as large as the plans\' offset, also in the last history frame', async () => {
     const LATE = sc.strideDefault - 1;
-    let listener: ((ev: { data: FromPlanner }) => void) | null = null;
-    const deliver = (m: FromPlanner) => listener?.({ data: m });
     const asked: { id: number; at: number; history: Float32Array }[] = [];
-    const worker: WorkerLike = {
-      addEventListener: (type, fn) => void (type === 'message' && (listener = fn)),
-      terminate: () => void (listener = null),
-      postMessage: (m: unknown) => {
-        const msg = m as ToPlanner;
-        if (msg.type === 'init') queueMicrotask(() => deliver({ type: 'ready', backend: 'wasm', threads: 1, callMs: 1 }));
-        if (msg.type === 'plan') asked.push({ id: msg.id, at: state.controlStep, history: msg.history });
-      },
-    };
+    const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, at: state.controlStep, history: msg.history }));
     const state = createState(layoutForSkeleton(skel));
     state.seq = 1;
     state.reactorJoints.fill(0);
@@ -84,7 +92,7 @@ describe('the history across plan switches: cross-faded as the physics reference
           const future = new Float64Array(sc.future * P * J3);
           for (let f = 0; f < sc.future; f++)
             for (let j = 0; j < skel.nJoints; j++) future[((f * P + sc.people.reactor) * J3) + 3 * j] = STEP * q.id;
-          deliver({ type: 'plan', id: q.id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 }, future, reference: new Float64Array(sc.future * (7 + skel.nHinges)) });
+          deliver({ type: 'plan', id: q.id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 }, future, reference: new Float64Array(sc.future * referenceFrameSize(skel.nHinges)) });
         }
     }
     const f = 2 * J3, at = sc.people.reactor * J3;
@@ -101,27 +109,13 @@ describe('the history across plan switches: cross-faded as the physics reference
 // A reset moves the body; the plan asked for before it was planned from where the body was. In the page's calm
 // test, followed after the reset, it dragged the reactor towards its old place with the assist at its cap.
 describe('a reset: the plan in flight from before it is dropped', () => {
-  const read = (p: string) => readFileSync(new URL(p, import.meta.url), 'utf8');
-  const skel = parseSkeletonText(read('../../public/models/skeleton.json'), 'skeleton.json');
-  const sc = parseSidecarText(read('../../public/models/planner.json'), 'planner.json');
-  const J3 = skel.nJoints * 3, P = Object.keys(sc.people).length;
-
   it('its answer is not followed; the next plan is asked for from the body after the reset', async () => {
-    let listener: ((ev: { data: FromPlanner }) => void) | null = null;
     const asked: { id: number; history: Float32Array }[] = [];
-    const worker: WorkerLike = {
-      addEventListener: (type, fn) => void (type === 'message' && (listener = fn)),
-      terminate: () => void (listener = null),
-      postMessage: (m: unknown) => {
-        const msg = m as ToPlanner;
-        if (msg.type === 'init') queueMicrotask(() => listener?.({ data: { type: 'ready', backend: 'wasm', threads: 1, callMs: 1 } }));
-        if (msg.type === 'plan') asked.push({ id: msg.id, history: msg.history });
-      },
-    };
-    const answer = (id: number) => listener?.({ data: {
+    const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, history: msg.history }));
+    const answer = (id: number) => deliver({
       type: 'plan', id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 },
-      future: new Float64Array(sc.future * P * J3), reference: new Float64Array(sc.future * (7 + skel.nHinges)),
-    } });
+      future: new Float64Array(sc.future * P * J3), reference: new Float64Array(sc.future * referenceFrameSize(skel.nHinges)),
+    });
     const state = createState(layoutForSkeleton(skel));
     state.seq = 1;
     state.reactorJoints.fill(2); // the body before the reset

@@ -204,7 +204,7 @@ scope.addEventListener('message', (ev: MessageEvent<ToWorker>) => {
   if (!sim) return;
   switch (m.type) {
     case 'reference':
-      if (!(m.resets !== undefined && m.resets < sim.resetCount)) sim.setReference(m.frames, m.t0, m.replace);
+      if (m.resets === undefined || m.resets >= sim.resetCount) sim.setReference(m.frames, m.t0, m.replace);
       break;
     case 'actor-plan':
       sim.setActorPlan(m.joints, m.t0);
