@@ -203,6 +203,11 @@ export class PlannerClient {
       this.lastReset = s.resetCount;
       this.filled = 0;
       this.plan = this.previous = null;
+      // and the history is refilled from this state now: the physics publishes a reset without a control step,
+      // so one already taken in was not taken in again, and the next request (due at once, there being no plan)
+      // carried the whole pre-reset history. From a fallen body's, the plans' own posture (the next histories)
+      // stayed broken for seconds while the body stood again, and it fell after them (the page's calm test)
+      this.lastStep = -1;
     }
     if (s.controlStep !== this.lastStep) {
       const n = this.filled === 0 ? this.opts.sidecar.history : Math.min(this.opts.sidecar.history, Math.max(1, s.controlStep - this.lastStep));
@@ -225,6 +230,7 @@ export class PlannerClient {
       return;
     }
     if (this.mode === 'loading' || this.mode === 'fallback' || this.inFlight || !this.settings.enabled) return;
+    if (this.filled < this.opts.sidecar.history) return; // (a non-finite state is not taken in)
     if (this.plan && this.framesSince < this.stride) return;
     this.request();
   }

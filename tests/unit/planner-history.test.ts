@@ -147,3 +147,40 @@ describe('a reset: the plan in flight from before it is dropped', () => {
     c.dispose();
   });
 });
+
+// The physics publishes a reset without taking a control step. Seen in a step the client had already taken in,
+// the reset left the history as it was, and the next request (due at once: there is no plan after a reset)
+// carried the whole pre-reset history. In the page's calm test that history was a fallen body's.
+describe('a reset published within a control step already taken in', () => {
+  it('the next request is planned from the body after the reset, every history frame', async () => {
+    const asked: { id: number; history: Float32Array }[] = [];
+    const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, history: msg.history }));
+    const state = createState(layoutForSkeleton(skel));
+    state.seq = 1;
+    state.reactorJoints.fill(2); // the body before the reset
+    const physics = { pushReference: () => {}, clearReference: () => {}, read: () => state };
+    const c = new PlannerClient({
+      model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel, physics,
+      createWorker: () => worker, standby: false,
+    });
+    while (asked.length < 1) {
+      state.controlStep += 1;
+      state.simTime += 1 / sc.fps;
+      c.update(state);
+      await new Promise((r) => setTimeout(r, 0));
+    }
+    deliver({
+      type: 'plan', id: asked[0].id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 },
+      future: new Float64Array(sc.future * P * J3).fill(2), reference: new Float64Array(sc.future * referenceFrameSize(skel.nHinges)),
+    });
+    expect(c.plansMade).toBe(1);
+    state.resetCount += 1;
+    state.reactorJoints.fill(0); // stood up elsewhere, in the same control step
+    c.update(state);
+    expect(asked.length).toBe(2);
+    const f = 2 * J3, at = sc.people.reactor * J3;
+    const reactorFrames = Array.from({ length: sc.history }, (_, i) => Array.from(asked[1].history.subarray(i * f + at, i * f + at + J3)));
+    expect(reactorFrames.flat().every((v) => v === 0)).toBe(true);
+    c.dispose();
+  });
+});
