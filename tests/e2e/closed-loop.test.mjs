@@ -15,7 +15,8 @@
 // tries were too often red for a gate. Measured: the handshake passed 30 of 31 (sessions 9–10); in session 12
 // a fresh-clone CI run failed "wave back" (the plans never raised a wrist: -0.295 m) and 1 of 3 local runs
 // failed "calm" (0.387 m). Session 17 found one cause of first-try failures of "wave back" and "calm" after the
-// handshake: a plan asked for before a reset was followed after it (docs/planner/README.md; dropped since).
+// handshake: a plan asked for before a reset was followed after it; session 18 the other: a reset could leave the
+// planner's history as it was before it, a fallen body's included (docs/planner/README.md; both fixed).
 // HUMANX_DEBUG=1 prints the handshake's walk-up and reach, and the calm trace, frame by frame.
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
