@@ -7,8 +7,8 @@
  * slide its feet: the root assist dragged the pelvis along the plan, the feet stayed behind, and the
  * body ended leaning on its toes. So the plan's legs are replaced by steps: the actor's procedural
  * gait (src/actor/gait.ts) walks the plan's pelvis path from where the history's feet stand, and
- * two-bone IK puts each leg on its foot; the body bobs down with the steps (up to 4.5 cm) and is
- * otherwise the planner's: pelvis path, spine, arms and head.
+ * two-bone IK puts each leg on its foot; in the reference the body bobs down with the steps (up to 4.5 cm,
+ * bobDown). The rest is the planner's: pelvis path and height, spine, arms and head.
  *
  * A foot in the air when a plan begins is put down where it is (the gait's swing does not carry over
  * from one plan to the next); the physics' 5-frame cross-fade between plans smooths that.
@@ -41,6 +41,8 @@ const CREEP_M = 0.05;
 const CREEP_FROM_M = 0.005;
 /** m: a standing reference's ankle this far off the floor, up or down, is put on it (groundFeet) */
 const FLOOR_M = 0.001;
+/** floats per plan frame in FootSteps' track: both ankles (2 × 3), both foot yaws, the bob, the pelvis's heading */
+const TRACK = 10;
 
 interface Leg {
   hip: number;
@@ -66,7 +68,7 @@ export class FootSteps {
   private readonly solvedHip = new THREE.Vector3();
   /** per plan frame: the root's rotation as the IK will fit it (groundFeet) */
   private rootRots = new Float64Array(0);
-  /** per plan frame: the gait's ankles (2 × 3), foot yaws (2), bob and the pelvis's heading */
+  /** per plan frame (TRACK floats): the gait's ankles (2 × 3), foot yaws (2), bob and the pelvis's heading */
   private track = new Float64Array(0);
   /** a planted ankle's height (the rest pose's, feet flat) */
   private readonly stand: number;
@@ -94,7 +96,8 @@ export class FootSteps {
    * `history` (same layout, H frames). A plan in which no foot needs a step keeps its own legs: the
    * history the planner is sent is its own plans' posture (history.ts), and standing legs of IK's
    * instead of its own weakened its answers (the wave back's wrist over the head: 0.16–0.18 m → 0.00–0.12 m
-   * in the page); a foot creeping up in it goes back on the floor (pinFeet). Returns whether it stepped.
+   * in the page); a foot creeping up in it goes back on the floor (pinFeet). Returns whether it stepped (then
+   * bobDown makes the IK's copy).
    */
   apply(future: Float32Array | Float64Array, F: number, history: ArrayLike<number>, H: number, frameSize: number, offset: number): boolean {
     const g = this.gait, fps = this.skel.fps;
@@ -110,7 +113,7 @@ export class FootSteps {
     }
     g.plant(this.ankle, this.yaw, pelvis, vel);
     // the gait first (per frame: both ankles, both yaws, the bob, the heading), then the legs if it stepped
-    const n = 10;
+    const n = TRACK;
     if (this.track.length < n * F) this.track = new Float64Array(n * F);
     const k = this.track;
     let stepped = false;
@@ -129,18 +132,48 @@ export class FootSteps {
       this.pinFeet(future, F, frameSize, offset);
       return false;
     }
+    this.placeLegs(future, F, frameSize, offset, false);
+    return true;
+  }
+
+  /**
+   * For the IK's input, a copy of the plan that apply() just stepped: the whole body as low as the gait's bob, the
+   * legs solved again onto the same steps. A pelvis held at standing height cannot reach a long step (walking at
+   * 1.2 m/s the simulated head sank to 0.86 × standing without it, 0.94 with it). The bob stays out of the plan
+   * itself, the planner's next history: the next plan continued the lowered body and its steps lowered it again,
+   * 1.5–4.5 cm a plan while walking, and in the page's minute of puppeting the plans' pelvis sank from 0.95 to
+   * 0.54 m and stayed down.
+   */
+  bobDown(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
+    this.placeLegs(a, F, frameSize, offset, true);
+  }
+
+  /** Each frame's legs onto the gait's ankles of the last apply() (`track`), the body first lowered by its bob if `bob`. */
+  private placeLegs(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number, bob: boolean): void {
+    const k = this.track, n = TRACK;
     for (let t = 0; t < F; t++) {
       const o = t * frameSize + offset;
-      // the whole body as low as the gait's bob: a pelvis held at standing height cannot reach a long step
-      // (walking at 1.2 m/s the simulated head sank to 0.86 × standing without it, 0.94 with it)
-      for (let j = 0; j < this.skel.nJoints; j++) future[o + 3 * j + 1] -= k[n * t + 8];
+      if (bob) for (let j = 0; j < this.skel.nJoints; j++) a[o + 3 * j + 1] -= k[n * t + 8];
       SIDES.forEach((s, i) => {
         this.ankle[s].fromArray(k, n * t + 3 * i);
         this.yaw[s] = k[n * t + 6 + i];
-        this.placeLeg(future, o, s, k[n * t + 9]);
+        this.placeLeg(a, o, s, k[n * t + 9]);
       });
     }
-    return true;
+  }
+
+  /**
+   * Puts the plan's body on the floor: each frame moved up or down so that its lower ankle stands where a planted
+   * one does. The planner's pelvis height is its own (anchorReactor moves a plan over the floor only), and since
+   * its history is its own posture nothing held it there: in the page's minute of puppeting the plans rose,
+   * feet and all, until the ankles were 11 cm up at 44 s and 0.3 m up at 58 s, and the body, made to stand on air, fell.
+   */
+  ground(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
+    const [l, r] = SIDES.map((s) => 3 * this.legs[s].ankle + 1);
+    for (let t = 0; t < F; t++) {
+      const o = t * frameSize + offset, dy = this.stand - Math.min(a[o + l], a[o + r]);
+      for (let j = 0; j < this.skel.nJoints; j++) a[o + 3 * j + 1] += dy;
+    }
   }
 
   /** Each foot that a non-stepping plan lifts by CREEP_FROM_M–CREEP_M: on the floor under the plan's ankle, its yaw kept. */

@@ -48,8 +48,10 @@ async function walk(path: (t: number) => [number, number, number], steps: boolea
       const [x, z, yaw] = at(t0 + f + 1);
       glide(p0[0] + x, p0[2] + z, yaw, plan, f * J3);
     }
-    if (steps) footsteps.apply(plan, F, history, H, J3, 0);
-    for (let f = 0; f < F; f++) ik.solve(plan, f * J3, ref, f * size);
+    // as the planner worker does: the steps in the plan (the next history), the bob in the IK's copy only
+    const stepped = steps && footsteps.apply(plan, F, history, H, J3, 0), pose = plan.slice();
+    if (stepped) footsteps.bobDown(pose, F, J3, 0);
+    for (let f = 0; f < F; f++) ik.solve(pose, f * J3, ref, f * size);
     sim.setReference(ref, sim.simTime + sim.controlDt, true);
     for (let k = 0; k < STRIDE; k++) {
       expect(sim.step().reset).toBeUndefined();

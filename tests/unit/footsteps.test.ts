@@ -34,42 +34,53 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
   const stand = skel.rest[3 * ANKLES[0] + 1]; // a planted ankle's height: the rest pose's, feet flat
 
   it('a pelvis gliding 0.9 m at 0.7 m/s: the feet lift, stand still while down, and keep up with the body', () => {
-    const plan = frames(F, (t) => (speed * (t + 1)) / fps), glided = plan.slice();
-    expect(new FootSteps(skel).apply(plan, F, history, H, J3, 0)).toBe(true);
+    const plan = frames(F, (t) => (speed * (t + 1)) / fps), glided = plan.slice(), steps = new FootSteps(skel);
+    expect(steps.apply(plan, F, history, H, J3, 0)).toBe(true);
+    // the plan (the planner's next history) keeps the planner's body height; the IK's copy bobs down with the steps
+    const ref = plan.slice();
+    steps.bobDown(ref, F, J3, 0);
+    for (let t = 0; t < F; t++)
+      for (let j = 0; j < J; j++)
+        if (!LEGS.includes(j)) for (let c = 0; c < 3; c++) expect(plan[t * J3 + 3 * j + c]).toBe(glided[t * J3 + 3 * j + c]);
     let lift = 0, slide = 0;
     for (let t = 0; t < F; t++)
       for (const j of ANKLES) {
-        lift = Math.max(lift, ankleHeight(plan, t, j) - stand);
-        const down = (u: number) => ankleHeight(plan, u, j) < stand + 0.002;
-        if (t > 0 && down(t) && down(t - 1)) slide = Math.max(slide, Math.hypot(plan[t * J3 + 3 * j] - plan[(t - 1) * J3 + 3 * j], plan[t * J3 + 3 * j + 2] - plan[(t - 1) * J3 + 3 * j + 2]));
+        lift = Math.max(lift, ankleHeight(ref, t, j) - stand);
+        const down = (u: number) => ankleHeight(ref, u, j) < stand + 0.002;
+        if (t > 0 && down(t) && down(t - 1)) slide = Math.max(slide, Math.hypot(ref[t * J3 + 3 * j] - ref[(t - 1) * J3 + 3 * j], ref[t * J3 + 3 * j + 2] - ref[(t - 1) * J3 + 3 * j + 2]));
       }
     expect(Math.max(...glided.filter((_, i) => ANKLES.some((j) => i % J3 === 3 * j + 1))) - stand).toBeLessThan(0.01); // the input glides
     expect(lift).toBeGreaterThan(0.04);
     expect(slide).toBeLessThan(1e-3);
     // by the end the feet are under the body, not left behind at the start
-    const end = (F - 1) * J3, pelvisZ = plan[end + 2];
-    for (const j of ANKLES) expect(Math.abs(plan[end + 3 * j + 2] - pelvisZ)).toBeLessThan(0.35);
+    const end = (F - 1) * J3, pelvisZ = ref[end + 2];
+    for (const j of ANKLES) expect(Math.abs(ref[end + 3 * j + 2] - pelvisZ)).toBeLessThan(0.35);
     // bones keep their lengths; everything but knees, ankles and feet is the planner's
     for (let t = 0; t < F; t++)
       for (const s of ['left', 'right']) {
         const [hip, knee, ankle, foot] = ['hip', 'knee', 'ankle', 'foot'].map((p) => id(`${s}_${p}`));
-        expect(len(plan, t * J3, hip, knee)).toBeCloseTo(len(glided, t * J3, hip, knee), 9);
-        expect(len(plan, t * J3, knee, ankle)).toBeCloseTo(len(glided, t * J3, knee, ankle), 9);
-        expect(len(plan, t * J3, ankle, foot)).toBeCloseTo(len(glided, t * J3, ankle, foot), 9);
+        for (const a of [plan, ref]) {
+          expect(len(a, t * J3, hip, knee)).toBeCloseTo(len(glided, t * J3, hip, knee), 9);
+          expect(len(a, t * J3, knee, ankle)).toBeCloseTo(len(glided, t * J3, knee, ankle), 9);
+          expect(len(a, t * J3, ankle, foot)).toBeCloseTo(len(glided, t * J3, ankle, foot), 9);
+        }
       }
-    // the rest is the planner's, the whole body bobbing down with the steps (one drop per frame, at most 4.5 cm)
+    // the rest of the IK's copy is the planner's, the whole body bobbing down with the steps (one drop per frame, at most 4.5 cm)
+    let deepest = 0;
     for (let t = 0; t < F; t++) {
-      const drop = glided[t * J3 + 1] - plan[t * J3 + 1];
+      const drop = glided[t * J3 + 1] - ref[t * J3 + 1];
+      deepest = Math.max(deepest, drop);
       expect(drop).toBeGreaterThanOrEqual(0);
       expect(drop).toBeLessThanOrEqual(0.045 + 1e-9);
       for (let j = 0; j < J; j++) {
         if (LEGS.includes(j)) continue;
         const o = t * J3 + 3 * j;
-        expect(plan[o]).toBe(glided[o]);
-        expect(plan[o + 1]).toBeCloseTo(glided[o + 1] - drop, 12);
-        expect(plan[o + 2]).toBe(glided[o + 2]);
+        expect(ref[o]).toBe(glided[o]);
+        expect(ref[o + 1]).toBeCloseTo(glided[o + 1] - drop, 12);
+        expect(ref[o + 2]).toBe(glided[o + 2]);
       }
     }
+    expect(deepest).toBeGreaterThan(0.01);
   });
 
   it('a pelvis standing still: feet near their place keep the plan\'s own legs; one far off steps back', () => {
