@@ -193,6 +193,29 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
     expect(Math.max(...referenceAnkles(lifted).map((h) => h[0])) - stand).toBeGreaterThan(0.07);
   });
 
+  it('ground: a plan floating up or sinking through the floor is put on it, its posture kept', () => {
+    const steps = new FootSteps(skel);
+    // frames sunk by up to 0.5 m and floating up to 1.45 m (the page's plans rose 0.3 m in 14 s); one foot lifted 8 cm
+    const plan = frames(F, () => 0), drift = (t: number) => 0.05 * (t - 10);
+    for (let t = 0; t < F; t++) {
+      for (let j = 0; j < J; j++) plan[t * J3 + 3 * j + 1] += drift(t);
+      for (const j of [id('right_ankle'), id('right_foot')]) plan[t * J3 + 3 * j + 1] += 0.08;
+    }
+    const before = plan.slice();
+    steps.ground(plan, F, J3, 0);
+    for (let t = 0; t < F; t++) {
+      const [l, r] = ANKLES.map((j) => ankleHeight(plan, t, j));
+      expect(Math.min(l, r)).toBeCloseTo(stand, 12);
+      expect(r - l).toBeCloseTo(0.08, 12); // the lifted foot stays lifted
+      const dy = plan[t * J3 + 1] - before[t * J3 + 1];
+      for (let j = 0; j < J; j++) {
+        expect(plan[t * J3 + 3 * j]).toBe(before[t * J3 + 3 * j]);
+        expect(plan[t * J3 + 3 * j + 1] - before[t * J3 + 3 * j + 1]).toBeCloseTo(dy, 12);
+        expect(plan[t * J3 + 3 * j + 2]).toBe(before[t * J3 + 3 * j + 2]);
+      }
+    }
+  });
+
   it('two people per frame: only the reactor\'s legs change', () => {
     const both = (a: Float64Array, n: number) => {
       const out = new Float64Array(n * 2 * J3);
