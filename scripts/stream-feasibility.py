@@ -1,0 +1,78 @@
+"""How much of a reference stream recorded in the page (bench/record-stream.mjs) the floor cannot give.
+
+Each `reference` message (one plan, after IK and blending) is checked on its own, over the frames the
+physics follows it for before the next plan replaces it (`--frames`, the planner's stride), so that the
+switches between plans do not count: `mj_inverse` with contacts off gives the wrench the floor would have
+to supply, and a frame is infeasible when its centre of pressure lies more than OUTSIDE_MARGIN outside
+the feet that touch the floor (feasibility.py, the measure `humanx eval-policy` reports for test clips).
+
+Usage: python scripts/stream-feasibility.py STREAM.json [STREAM.json ...] [--frames 10] [--windows 0,24,42]
+Prints, per stream and window of seconds from the stream's first plan: the share of infeasible frames,
+and the lowest reference pelvis height.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from humanx import axes
+from humanx.policy.feasibility import OUTSIDE_MARGIN, cop_outside_support
+
+ROOT = Path(__file__).resolve().parent.parent
+FPS = 30.0
+
+
+def plan_qpos(message: dict, model: mujoco.MjModel, hinge: list[int], frames: int) -> np.ndarray:
+    """(≤ frames, nq) reactor qpos of one reference message's first frames."""
+    f = np.asarray(message["data"]).reshape(-1, 7 + len(hinge))[:frames]
+    q = np.zeros((len(f), model.nq))
+    q[:, :3] = axes.to_mujoco(f[:, :3])
+    q[:, 3:7] = axes.quat_to_mujoco(f[:, 3:7])
+    q[:, hinge] = f[:, 7:]
+    return q
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("streams", nargs="+")
+    ap.add_argument("--frames", type=int, default=10, help="frames of each plan that count (the stride)")
+    ap.add_argument("--windows", default="0,24,42", help="window starts, seconds from the first plan")
+    args = ap.parse_args()
+    model = mujoco.MjModel.from_xml_path(str(ROOT / "public/models/humanoid.xml"))
+    starts = [float(s) for s in args.windows.split(",")]
+    for path in args.streams:
+        try:
+            stream = json.loads(Path(path).read_text())
+            msgs = [m for m in stream["messages"] if m["type"] == "reference"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise SystemExit(f"{path}: not a recorded stream ({type(e).__name__}: {e})") from None
+        if not msgs:
+            raise SystemExit(f"{path}: no reference messages")
+        hinge = [model.joint(n).qposadr[0] for n in stream["dofs"]]
+        t0 = msgs[0]["t0"]
+        rows = {s: ([], []) for s in starts}
+        for m in msgs:
+            q = plan_qpos(m, model, hinge, args.frames)
+            if len(q) < 3:
+                continue
+            v = np.zeros((len(q), model.nv))
+            for t in range(1, len(q)):
+                mujoco.mj_differentiatePos(model, v[t], 1 / FPS, q[t - 1], q[t])
+            v[0] = v[1]
+            out = cop_outside_support(model, q, v, FPS)[1:-1]  # the end frames have one-sided differences
+            window = max(s for s in starts if s <= max(m["t0"] - t0, starts[0]))
+            rows[window][0].extend(out > OUTSIDE_MARGIN)
+            rows[window][1].append(q[:, 2].min())
+        ends = starts[1:] + [None]
+        cells = [f"{s:g}–{'end' if e is None else f'{e:g} s'}: {100 * np.mean(bad):.1f} % infeasible, pelvis ≥ {min(low):.2f} m"
+                 for (s, (bad, low)), e in zip(rows.items(), ends) if bad]
+        print(f"{path}: " + "; ".join(cells))
+
+
+if __name__ == "__main__":
+    main()
