@@ -62,6 +62,31 @@ function scriptedWorker(onPlan: (m: Extract<ToPlanner, { type: 'plan' }>) => voi
   return { worker, deliver };
 }
 
+/** The worker's answer to request `id`: every future joint of both people at `fill`, a zero reference. */
+function planAnswer(id: number, fill = 0): Extract<FromPlanner, { type: 'plan' }> {
+  return {
+    type: 'plan', id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 },
+    future: new Float64Array(sc.future * P * J3).fill(fill), reference: new Float64Array(sc.future * referenceFrameSize(skel.nHinges)),
+  };
+}
+
+/** A PlannerClient on `worker` reading `state` (published, at control step 0); step() takes one control step. */
+function plannerLoop(worker: WorkerLike, pushReference: () => void = () => {}) {
+  const state = createState(layoutForSkeleton(skel));
+  state.seq = 1;
+  const c = new PlannerClient({
+    model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel,
+    physics: { pushReference, clearReference: () => {}, read: () => state }, createWorker: () => worker, standby: false,
+  });
+  const step = async () => {
+    state.controlStep += 1;
+    state.simTime += 1 / sc.fps;
+    c.update(state);
+    await new Promise((r) => setTimeout(r, 0));
+  };
+  return { state, c, step };
+}
+
 // The history across a plan switch, on PlannerClient with a scripted worker whose every plan holds the
 // reactor still at its own place (plan n at x = 0.02·n, all within the deadband): plans answer `LATE`
 // control steps after they are asked for, one step before the next request is due.
@@ -72,27 +97,18 @@ describe('the history across plan switches: cross-faded as the physics reference
     const LATE = sc.strideDefault - 1;
     const asked: { id: number; at: number; history: Float32Array }[] = [];
     const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, at: state.controlStep, history: msg.history }));
-    const state = createState(layoutForSkeleton(skel));
-    state.seq = 1;
+    const { state, c, step } = plannerLoop(worker);
     state.reactorJoints.fill(0);
-    const physics = { pushReference: () => {}, clearReference: () => {}, read: () => state };
-    const c = new PlannerClient({
-      model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel, physics,
-      createWorker: () => worker, standby: false,
-    });
     const answered = new Set<number>();
     while (asked.length < 6) {
-      state.controlStep += 1;
-      state.simTime += 1 / sc.fps;
-      c.update(state);
-      await new Promise((r) => setTimeout(r, 0));
+      await step();
       for (const q of asked)
         if (!answered.has(q.id) && state.controlStep - q.at >= LATE) {
           answered.add(q.id);
-          const future = new Float64Array(sc.future * P * J3);
+          const answer = planAnswer(q.id);
           for (let f = 0; f < sc.future; f++)
-            for (let j = 0; j < skel.nJoints; j++) future[((f * P + sc.people.reactor) * J3) + 3 * j] = STEP * q.id;
-          deliver({ type: 'plan', id: q.id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 }, future, reference: new Float64Array(sc.future * referenceFrameSize(skel.nHinges)) });
+            for (let j = 0; j < skel.nJoints; j++) answer.future[((f * P + sc.people.reactor) * J3) + 3 * j] = STEP * q.id;
+          deliver(answer);
         }
     }
     const f = 2 * J3, at = sc.people.reactor * J3;
@@ -112,25 +128,10 @@ describe('a reset: the plan in flight from before it is dropped', () => {
   it('its answer is not followed; the next plan is asked for from the body after the reset', async () => {
     const asked: { id: number; history: Float32Array }[] = [];
     const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, history: msg.history }));
-    const answer = (id: number) => deliver({
-      type: 'plan', id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 },
-      future: new Float64Array(sc.future * P * J3), reference: new Float64Array(sc.future * referenceFrameSize(skel.nHinges)),
-    });
-    const state = createState(layoutForSkeleton(skel));
-    state.seq = 1;
-    state.reactorJoints.fill(2); // the body before the reset
+    const answer = (id: number) => deliver(planAnswer(id));
     const pushed: number[] = [];
-    const physics = { pushReference: () => void pushed.push(state.resetCount), clearReference: () => {}, read: () => state };
-    const c = new PlannerClient({
-      model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel, physics,
-      createWorker: () => worker, standby: false,
-    });
-    const step = async () => {
-      state.controlStep += 1;
-      state.simTime += 1 / sc.fps;
-      c.update(state);
-      await new Promise((r) => setTimeout(r, 0));
-    };
+    const { state, c, step } = plannerLoop(worker, () => void pushed.push(state.resetCount));
+    state.reactorJoints.fill(2); // the body before the reset
     while (asked.length < 1) await step();
     state.resetCount += 1;
     state.reactorJoints.fill(0); // stood up elsewhere
@@ -155,24 +156,10 @@ describe('a reset published within a control step already taken in', () => {
   it('the next request is planned from the body after the reset, every history frame', async () => {
     const asked: { id: number; history: Float32Array }[] = [];
     const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, history: msg.history }));
-    const state = createState(layoutForSkeleton(skel));
-    state.seq = 1;
+    const { state, c, step } = plannerLoop(worker);
     state.reactorJoints.fill(2); // the body before the reset
-    const physics = { pushReference: () => {}, clearReference: () => {}, read: () => state };
-    const c = new PlannerClient({
-      model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel, physics,
-      createWorker: () => worker, standby: false,
-    });
-    while (asked.length < 1) {
-      state.controlStep += 1;
-      state.simTime += 1 / sc.fps;
-      c.update(state);
-      await new Promise((r) => setTimeout(r, 0));
-    }
-    deliver({
-      type: 'plan', id: asked[0].id, steps: sc.steps, ms: { encode: 0, sample: 0, ik: 0, total: 0 },
-      future: new Float64Array(sc.future * P * J3).fill(2), reference: new Float64Array(sc.future * referenceFrameSize(skel.nHinges)),
-    });
+    while (asked.length < 1) await step();
+    deliver(planAnswer(asked[0].id, 2));
     expect(c.plansMade).toBe(1);
     state.resetCount += 1;
     state.reactorJoints.fill(0); // stood up elsewhere, in the same control step
