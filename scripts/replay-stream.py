@@ -23,11 +23,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from humanx import axes
 from humanx.data.clip import Clip
 from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import onnx_policy, policy_spec
-from humanx.policy.reference import build_reference_set
+from humanx.policy.reference import build_reference_set, qpos_from_page
 from humanx.policy.spec import FALL_HEAD_FRAC
 from humanx.policy.teacher import BalanceTeacher
 
@@ -37,20 +36,14 @@ ROOT = Path(__file__).resolve().parent.parent
 def stream_qpos(stream: dict, model: mujoco.MjModel, hold_frames: int) -> np.ndarray:
     """(T, nq) reactor qpos, one per control step from the first message's t0."""
     msgs = [m for m in stream["messages"] if m["type"] == "reference"]
-    hinge = [model.joint(n).qposadr[0] for n in stream["dofs"]]
-    size = 7 + len(hinge)
+    plans = [qpos_from_page(model, stream["dofs"], m["data"]) for m in msgs]
     t0, fps = msgs[0]["t0"], 30.0
-    last = msgs[-1]
-    T = int(round((last["t0"] - t0) * fps)) + len(last["data"]) // size
+    T = int(round((msgs[-1]["t0"] - t0) * fps)) + len(plans[-1])
     out = np.zeros((T + hold_frames, model.nq))
     for k in range(T):
         t = t0 + k / fps
-        m = [m for m in msgs if m["t0"] <= t + 1e-6][-1]
-        f = np.asarray(m["data"]).reshape(-1, size)
-        x = f[min(len(f) - 1, int(round((t - m["t0"]) * fps)))]
-        out[k, :3] = axes.to_mujoco(x[:3])
-        out[k, 3:7] = axes.quat_to_mujoco(x[3:7])
-        out[k, hinge] = x[7:]
+        i = [i for i, m in enumerate(msgs) if m["t0"] <= t + 1e-6][-1]
+        out[k] = plans[i][min(len(plans[i]) - 1, int(round((t - msgs[i]["t0"]) * fps)))]
     out[T:] = out[T - 1]
     return out
 

@@ -20,21 +20,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from humanx import axes
 from humanx.policy.feasibility import OUTSIDE_MARGIN, cop_outside_support
+from humanx.policy.reference import qpos_from_page, qvel_from_qpos
 
 ROOT = Path(__file__).resolve().parent.parent
 FPS = 30.0
-
-
-def plan_qpos(message: dict, model: mujoco.MjModel, hinge: list[int], frames: int) -> np.ndarray:
-    """(≤ frames, nq) reactor qpos of one reference message's first frames."""
-    f = np.asarray(message["data"]).reshape(-1, 7 + len(hinge))[:frames]
-    q = np.zeros((len(f), model.nq))
-    q[:, :3] = axes.to_mujoco(f[:, :3])
-    q[:, 3:7] = axes.quat_to_mujoco(f[:, 3:7])
-    q[:, hinge] = f[:, 7:]
-    return q
 
 
 def main() -> None:
@@ -53,18 +43,13 @@ def main() -> None:
             raise SystemExit(f"{path}: not a recorded stream ({type(e).__name__}: {e})") from None
         if not msgs:
             raise SystemExit(f"{path}: no reference messages")
-        hinge = [model.joint(n).qposadr[0] for n in stream["dofs"]]
         t0 = msgs[0]["t0"]
         rows = {s: ([], []) for s in starts}
         for m in msgs:
-            q = plan_qpos(m, model, hinge, args.frames)
+            q = qpos_from_page(model, stream["dofs"], m["data"])[: args.frames]
             if len(q) < 3:
                 continue
-            v = np.zeros((len(q), model.nv))
-            for t in range(1, len(q)):
-                mujoco.mj_differentiatePos(model, v[t], 1 / FPS, q[t - 1], q[t])
-            v[0] = v[1]
-            out = cop_outside_support(model, q, v, FPS)[1:-1]  # the end frames have one-sided differences
+            out = cop_outside_support(model, q, qvel_from_qpos(model, q, 1 / FPS), FPS)[1:-1]  # (0 at the end frames)
             window = max(s for s in starts if s <= max(m["t0"] - t0, starts[0]))
             rows[window][0].extend(out > OUTSIDE_MARGIN)
             rows[window][1].append(q[:, 2].min())

@@ -17,7 +17,7 @@ from humanx.policy import rewards as R
 from humanx.policy.actor_pose import ActorPlacer
 from humanx.policy.amp import AMPTrainer
 from humanx.policy.env import EnvConfig, TrackingEnv
-from humanx.policy.reference import build_reference_set, synthetic_clips
+from humanx.policy.reference import build_reference_set, qpos_from_page, synthetic_clips
 from humanx.policy.spec import load_spec, spec_to_json
 
 XML = MODELS_DIR / "humanoid.xml"
@@ -170,6 +170,23 @@ def test_reference_round_trips_through_the_mujoco_frame(model, spec, clips, refs
         c, t = divmod(f, 60)
         assert np.allclose(axes.from_mujoco(d.xpos[ids]), clips[c].positions[t, REACTOR], atol=1e-5)
         assert np.allclose(refs.actor[f], axes.to_mujoco(clips[c].positions[t, ACTOR]), atol=1e-6)
+
+
+def test_the_pages_reference_frames_become_the_qpos_that_puts_the_bodies_on_the_joints(model, spec, clips):
+    """qpos_from_page reads the layout the page sends the physics (Y-up root, quaternion w first, hinge angles in
+    skeleton.json's dofs order), as recorded streams hold it."""
+    from scipy.spatial.transform import Rotation
+
+    dofs = [d for j in json.loads((MODELS_DIR / "skeleton.json").read_text())["joints"] for d in j.get("dofs", [])]
+    c = clips[0]
+    quat = Rotation.from_matrix(c.root_rot[:, REACTOR].astype(np.float64)).as_quat()[:, [3, 0, 1, 2]]
+    frames = np.concatenate([c.root_pos[:, REACTOR], quat, c.angles[:, REACTOR, 1:].reshape(c.frames, -1)], 1)
+    qpos = qpos_from_page(model, dofs, frames)
+    d, ids = mujoco.MjData(model), [model.body(n).id for n in spec.joint_names]
+    for t in (0, 31, 59):
+        d.qpos[:] = qpos[t]
+        mujoco.mj_kinematics(model, d)
+        assert np.allclose(axes.from_mujoco(d.xpos[ids]), c.positions[t, REACTOR], atol=1e-5)
 
 
 def test_a_shorter_reactor_is_retargeted_by_angles_with_its_feet_on_the_floor(model, spec):

@@ -74,6 +74,28 @@ def qpos_from_clip(model: mujoco.MjModel, spec: PolicySpec, clip: Clip) -> np.nd
     return qpos
 
 
+def qpos_from_page(model: mujoco.MjModel, dofs: list[str], frames: np.ndarray) -> np.ndarray:
+    """Reactor qpos (T, nq) from the page's reference frames (T, 7 + len(dofs)): Y-up root position, root quaternion
+    (w, x, y, z) and hinge angles in `dofs` order, as the physics worker is sent them (src/core/protocol.ts
+    `reference`; bench/record-stream.mjs records them with skeleton.json's dofs)."""
+    frames = np.asarray(frames, np.float64).reshape(-1, 7 + len(dofs))
+    qpos = np.zeros((len(frames), model.nq))
+    root = model.joint("root").qposadr[0]
+    qpos[:, root : root + 3] = axes.to_mujoco(frames[:, :3])
+    qpos[:, root + 3 : root + 7] = axes.quat_to_mujoco(frames[:, 3:7])
+    qpos[:, [model.joint(n).qposadr[0] for n in dofs]] = frames[:, 7:]
+    return qpos
+
+
+def qvel_from_qpos(model: mujoco.MjModel, qpos: np.ndarray, dt: float) -> np.ndarray:
+    """(T, nv): each frame's velocity towards the next (mj_differentiatePos), the last frame's repeated."""
+    qvel = np.zeros((len(qpos), model.nv))
+    for t in range(len(qpos) - 1):
+        mujoco.mj_differentiatePos(model, qvel[t], dt, qpos[t], qpos[t + 1])
+    qvel[-1] = qvel[-2]
+    return qvel
+
+
 def _angular_velocity(rot: np.ndarray, dt: float) -> np.ndarray:
     """World angular velocity (T, B, 3) of rotations (T, B, 3, 3) by central differences."""
     nxt = np.concatenate([rot[1:], rot[-1:]])
@@ -115,10 +137,7 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
             data.qpos[:] = qpos_c[t]
             mujoco.mj_kinematics(model, data)
             pos[t], rot[t] = data.xpos[body_ids], data.xmat[body_ids].reshape(-1, 3, 3)
-        qvel = np.zeros((clip.frames, model.nv))
-        for t in range(clip.frames - 1):
-            mujoco.mj_differentiatePos(model, qvel[t], dt, qpos_c[t], qpos_c[t + 1])
-        qvel[-1] = qvel[-2]
+        qvel = qvel_from_qpos(model, qpos_c, dt)
         vel, angvel = np.gradient(pos, dt, axis=0), _angular_velocity(rot, dt)
         rows = slice(starts[c], starts[c] + clip.frames)
         for k, v in (("qpos", qpos_c), ("qvel", qvel), ("pos", pos), ("rot", rot), ("vel", vel), ("angvel", angvel),
