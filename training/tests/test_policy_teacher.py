@@ -123,3 +123,30 @@ def test_the_weight_share_lifts_the_stance_legs(standing):
     spec, refs = standing
     none, full = pelvis_height_error(spec, refs, 0.0), pelvis_height_error(spec, refs, 1.0)
     assert none < -0.002 < 0.002 < full, (none, full)
+
+
+def stand_off(spec, refs, offset, support: float) -> tuple[float, float]:
+    """A body put `offset` (m, horizontal) beside a still reference, 5 s of the teacher with that support share:
+    lowest head height, and how far the pelvis moved from where it was put."""
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
+    env.start_at(np.array([0]))
+    d, head = env.datas[0], env.body_ids[spec.joint_names.index("head")]
+    d.qpos[:2] += offset
+    mujoco.mj_forward(env.model, d)
+    teacher, start, lowest = BalanceTeacher(env, TeacherGains(support=support)), d.xpos[env.pelvis, :2].copy(), np.inf
+    for _ in range(150):
+        env.step(teacher.actions())
+        lowest = min(lowest, d.xpos[head, 2])
+    return lowest, float(np.linalg.norm(d.xpos[env.pelvis, :2] - start))
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.1), (-0.1, 0.0)])
+def test_a_body_beside_a_still_reference_stands_where_it_is(standing, offset):
+    # measured: 10 cm beside the reference, support 0 walked 1.4-1.6 m and fell; the default 0.75 moved 1-2 cm
+    spec, refs = standing
+    fall = 0.6 * spec.height
+    lowest, moved = stand_off(spec, refs, np.array(offset), support=0.0)
+    assert lowest < fall or moved > 0.3, "without the support term the body stood too: the test proves nothing"
+    lowest, moved = stand_off(spec, refs, np.array(offset), support=TeacherGains().support)
+    assert lowest > 0.95 * 1.5, f"head went down to {lowest:.2f} m"
+    assert moved < 0.05, f"pelvis moved {moved:.3f} m from where it stood"

@@ -71,6 +71,12 @@ class TeacherGains:
     # drifted 0.66 m off its spot (tests/test_policy_teacher.py); with 300 N it ends 0.017 m off. Stepping clips:
     # 36 of 63 on validation (without: 36), 34 on test (35).
     plant: float = 300.0
+    # Share of the loaded feet's horizontal offset from the reference's feet that moves the pelvis's target with
+    # them: the pelvis is held over the feet the body stands on, as the reference holds it over its own, and the
+    # feet's placement closes the rest. At 0 a body standing 6-9 cm beside a still reference in the page was
+    # pushed toward it through one leg and walked off sideways (docs/policy/README.md, "The teacher walks off a
+    # still reference"). 126 validation clips: 0 / 0.5 / 0.75 / 1.0: 99 / 97 / 99 / (stepping clips 36 -> 32 of 63).
+    support: float = 0.75
 
 
 class BalanceTeacher:
@@ -158,7 +164,11 @@ class BalanceTeacher:
             if self.tau_ref is not None:
                 tau += g.feedforward * self.tau_ref[f]
             if stance.any():
-                w = self.wrench(d, env.refs.qpos[f], env.refs.qvel[f])
+                qref = env.refs.qpos[f].copy()
+                if load.sum() > 1.0:
+                    feet = np.stack([d.xpos[leg[1], :2] for leg in self.legs]) - env.refs.pos[f, self.ankles, :2]
+                    qref[:2] += g.support * (load @ feet) / load.sum()
+                w = self.wrench(d, qref, env.refs.qvel[f])
                 w[2] += g.weight * self.weight + g.kd_z * (env.refs.qvel[f, 2] - d.qvel[2])
                 share = np.where(stance, load, 0.0)
                 share /= share.sum()
