@@ -9,9 +9,15 @@ teacher; after a fall it is put back on the reference's frame there, as the page
 `--hold S` appends S seconds of the stream's last frame (does a pose that the stream ends in
 stay held?).
 
-Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--hold 0]
-Prints, per controller: the lowest head height, the largest pelvis distance to the reference,
-and when it fell (head below the fall line).
+One replay is chaotic: a 1.5 % change in one teacher gain moved two recordings' falls before 45 s from
+4 and 7 to 9 and 11. `--seeds N --noise 0.02` replays each controller N times with that much Gaussian noise
+on its actions (seeds 1..N) and prints the falls per run, the spread that a change has to beat. Where the
+reference's own head is below the fall line (plans that lie down), no fall is counted.
+
+Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--no-policy]
+       [--hold 0] [--seeds 1] [--noise 0]
+Prints, per controller and run: the lowest head height, the largest pelvis distance to the reference,
+and when it fell (head below the fall line); with several runs, the falls of each.
 """
 
 from __future__ import annotations
@@ -53,7 +59,10 @@ def main() -> None:
     ap.add_argument("stream")
     ap.add_argument("--policy", default=str(ROOT / "public/models/policy.onnx"))
     ap.add_argument("--teacher", action="store_true", help="also run the balance teacher")
+    ap.add_argument("--no-policy", action="store_true", help="leave the policy out (with --teacher)")
     ap.add_argument("--hold", type=float, default=0.0, help="seconds of the last frame appended")
+    ap.add_argument("--seeds", type=int, default=1, help="runs per controller")
+    ap.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise added to each action")
     args = ap.parse_args()
     stream = json.loads(Path(args.stream).read_text())
     spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))
@@ -68,24 +77,49 @@ def main() -> None:
     clip = Clip(positions=np.repeat(actor[:, None], 2, 1).astype(np.float32), texts=[], kind="page-stream", source="page")
     refs = build_reference_set(model, spec, [clip], qpos=[qpos])  # the stream is already the sim body's qpos
     print(f"{args.stream}: {T} control steps ({T / spec.fps:.1f} s, {args.hold:g} s of them the held last frame)")
-    for who in ["policy"] + (["teacher"] if args.teacher else []):
+    fall_line = FALL_HEAD_FRAC * spec.height
+    head = spec.joint_names.index("head")
+    ref_down = refs.pos[:, head, 2] < fall_line  # the reference itself lies down there: not a fall of the controller's
+    if ref_down.any():
+        print(f"  the reference's own head is below the fall line in {ref_down.sum() / spec.fps:.1f} s of it (no falls counted there)")
+
+    def replay(who: str, seed: int) -> tuple[float, float, list[float]]:
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
         env.start_at(np.array([0]))
-        act, teacher = onnx_policy(Path(args.policy), spec), BalanceTeacher(env)
-        head, obs, rows, falls = env.body_ids[spec.joint_names.index("head")], env.observe(), [], []
+        if who == "policy":
+            act = onnx_policy(Path(args.policy), spec)
+        else:
+            teacher = BalanceTeacher(env)
+
+            def act(_obs: np.ndarray) -> np.ndarray:  # the teacher reads the env's state, not the observation
+                return teacher.actions()
+        rng = np.random.default_rng(seed)
+        obs, rows, falls = env.observe(), [], []
         for t in range(1, T):
-            obs = env.step(act(obs) if who == "policy" else teacher.actions())[0]
+            a = act(obs)
+            obs = env.step(a + args.noise * rng.standard_normal(a.shape) if args.noise else a)[0]
             env.drain_transitions()
             d = env.datas[0]
-            rows.append((d.xpos[head, 2], np.linalg.norm(d.xpos[env.pelvis, :2] - refs.pos[t, 0, :2])))
-            if rows[-1][0] < FALL_HEAD_FRAC * spec.height and t + 1 < T:
+            rows.append((d.xpos[env.body_ids[head], 2], np.linalg.norm(d.xpos[env.pelvis, :2] - refs.pos[t, 0, :2])))
+            if rows[-1][0] < fall_line and not ref_down[t] and t + 1 < T:
                 falls.append(t / spec.fps)
                 env.frame[0] = t
                 env._begin(np.array([0]))
                 obs = env.observe()
         rows = np.array(rows)
-        print(f"  {who}: lowest head {rows[:, 0].min():.2f} m, pelvis up to {rows[:, 1].max():.2f} m from the reference, "
-              + (f"fell {len(falls)} times, at {', '.join(f'{t:.1f}' for t in falls)} s" if falls else "did not fall"))
+        return rows[:, 0].min(), rows[:, 1].max(), falls
+
+    for who in (["policy"] if not args.no_policy else []) + (["teacher"] if args.teacher else []):
+        counts = []
+        for seed in range(1, args.seeds + 1):
+            lowest, far, falls = replay(who, seed)
+            counts.append(len(falls))
+            run = f" (seed {seed})" if args.seeds > 1 else ""
+            print(f"  {who}{run}: lowest head {lowest:.2f} m, pelvis up to {far:.2f} m from the reference, "
+                  + (f"fell {len(falls)} times, at {', '.join(f'{t:.1f}' for t in falls)} s" if falls else "did not fall"))
+        if args.seeds > 1:
+            print(f"  {who}: falls per run {counts}, mean {np.mean(counts):.1f} ± {np.std(counts):.1f}")
+
 
 if __name__ == "__main__":
     main()
