@@ -23,35 +23,19 @@ and when it fell (head below the fall line); with several runs, the falls of eac
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from humanx.data.clip import Clip
 from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import onnx_policy, policy_spec
-from humanx.policy.reference import build_reference_set, qpos_from_page
+from humanx.policy.reference import build_reference_set
 from humanx.policy.spec import FALL_HEAD_FRAC
+from humanx.policy.streams import StreamError, load_stream, stream_clip, stream_qpos
 from humanx.policy.teacher import BalanceTeacher
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def stream_qpos(stream: dict, model: mujoco.MjModel, hold_frames: int) -> np.ndarray:
-    """(T, nq) reactor qpos, one per control step from the first message's t0."""
-    msgs = [m for m in stream["messages"] if m["type"] == "reference"]
-    plans = [qpos_from_page(model, stream["dofs"], m["data"]) for m in msgs]
-    t0, fps = msgs[0]["t0"], 30.0
-    T = int(round((msgs[-1]["t0"] - t0) * fps)) + len(plans[-1])
-    out = np.zeros((T + hold_frames, model.nq))
-    for k in range(T):
-        t = t0 + k / fps
-        i = [i for i, m in enumerate(msgs) if m["t0"] <= t + 1e-6][-1]
-        out[k] = plans[i][min(len(plans[i]) - 1, int(round((t - msgs[i]["t0"]) * fps)))]
-    out[T:] = out[T - 1]
-    return out
 
 
 def main() -> None:
@@ -64,17 +48,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1, help="runs per controller")
     ap.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise added to each action")
     args = ap.parse_args()
-    stream = json.loads(Path(args.stream).read_text())
+    try:
+        stream = load_stream(Path(args.stream))
+    except StreamError as e:
+        raise SystemExit(str(e)) from None
     spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
-    qpos = stream_qpos(stream, model, int(round(args.hold * spec.fps)))
+    qpos = stream_qpos(stream, model, spec.fps, int(round(args.hold * spec.fps)))
     T = len(qpos)
-    t0 = next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
-    times = np.array([r["t"] for r in stream["trace"]])
-    joints = np.array([r["actor"] for r in stream["trace"]], dtype=np.float64)  # (N, 22, 3)
-    at = np.minimum(t0 + np.arange(T) / spec.fps, times[-1])
-    actor = np.stack([[np.interp(at, times, joints[:, j, c]) for c in range(3)] for j in range(joints.shape[1])]).transpose(2, 0, 1)
-    clip = Clip(positions=np.repeat(actor[:, None], 2, 1).astype(np.float32), texts=[], kind="page-stream", source="page")
+    clip = stream_clip(stream, T, spec.fps)
     refs = build_reference_set(model, spec, [clip], qpos=[qpos])  # the stream is already the sim body's qpos
     print(f"{args.stream}: {T} control steps ({T / spec.fps:.1f} s, {args.hold:g} s of them the held last frame)")
     fall_line = FALL_HEAD_FRAC * spec.height

@@ -107,12 +107,12 @@ def _angular_velocity(rot: np.ndarray, dt: float) -> np.ndarray:
 
 
 def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Clip],
-                        qpos: list[np.ndarray] | None = None) -> ReferenceSet:
-    """qpos: the reactor's qpos per clip when it is already on the sim body (e.g. a stream recorded in
-    the page); otherwise it comes from each clip's angles (qpos_from_clip). The actor always from the clip."""
+                        qpos: list[np.ndarray | None] | None = None) -> ReferenceSet:
+    """qpos: the reactor's qpos per clip where it is already on the sim body (e.g. a stream recorded in
+    the page); otherwise (None) it comes from the clip's angles (qpos_from_clip). The actor always from the clip."""
     if not clips:
         raise ValueError("no clips to build a reference set from")
-    if qpos is not None and [len(q) for q in qpos] != [c.frames for c in clips]:
+    if qpos is not None and [c.frames if q is None else len(q) for q, c in zip(qpos, clips)] + [len(qpos)] != [c.frames for c in clips] + [len(clips)]:
         raise ValueError("build_reference_set: one qpos array per clip, as many frames as the clip")
     data = mujoco.MjData(model)
     body_ids = [model.body(n).id for n in spec.joint_names]
@@ -130,7 +130,7 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
            "vel": np.empty((f, nb, 3), np.float32), "angvel": np.empty((f, nb, 3), np.float32),
            "actor": np.empty((f, nb, 3), np.float32), "feat": np.empty((f, spec.self_dim), np.float32)}
     for c, clip in enumerate(clips):
-        qpos_c = qpos_from_clip(model, spec, clip) if qpos is None else qpos[c]
+        qpos_c = qpos_from_clip(model, spec, clip) if qpos is None or qpos[c] is None else qpos[c]
         # The reactor's joints as the sim body holds them (equal to the clip's when the heights match).
         pos, rot = np.empty((clip.frames, nb, 3)), np.empty((clip.frames, nb, 3, 3))
         for t in range(clip.frames):

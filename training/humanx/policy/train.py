@@ -47,8 +47,9 @@ from .distill import DistillConfig, distill
 from .env import EnvConfig, TrackingEnv
 from .export import export_policy
 from .ppo import PPOConfig, Trainer
-from .reference import build_reference_set, synthetic_clips
-from .spec import load_spec
+from .reference import ReferenceSet, build_reference_set, synthetic_clips
+from .streams import StreamError, stream_pieces
+from .spec import PolicySpec, load_spec
 
 CONFIGS = Path(__file__).parent / "configs"
 TASK = "tracking of procedural reference clips (SYNTHETIC data): balance teacher distilled, then PPO + AMP"
@@ -85,6 +86,11 @@ class PolicyTrainConfig:
     # roll-outs (`humanx policy-rollouts`): data-set references first, then roll-outs (B.2).
     extra_data: list = field(default_factory=list)
     extra_data_from: int = 0
+    # Reference streams recorded in the page (bench/record-stream.mjs), cut into pieces of `stream_piece` frames,
+    # each piece there `stream_copies` times (episodes draw clips uniformly): the page's plans beside the data set's.
+    page_streams: list = field(default_factory=list)
+    stream_piece: int = 240
+    stream_copies: int = 1
     out: str = "runs/policy/cpu"
     models: str = ""  # folder with humanoid.xml + skeleton.json ("": public/models)
     iterations: int = 1000
@@ -191,6 +197,20 @@ def load_reference_clips(cfg: PolicyTrainConfig, extra: bool = False) -> list[Cl
     return clips
 
 
+def load_reference_set(cfg: PolicyTrainConfig, spec: PolicySpec, extra: bool = False) -> ReferenceSet:
+    """The training references: load_reference_clips' clips, then the page streams' pieces."""
+    model = mujoco.MjModel.from_xml_path(spec.xml_path)
+    clips = load_reference_clips(cfg, extra)
+    qpos: list = [None] * len(clips)
+    if cfg.page_streams:
+        try:
+            pieces, piece_qpos = stream_pieces(cfg.page_streams, model, spec.fps, cfg.stream_piece)
+        except StreamError as e:
+            raise DataError(str(e)) from None
+        clips, qpos = clips + pieces * cfg.stream_copies, qpos + piece_qpos * cfg.stream_copies
+    return build_reference_set(model, spec, clips, qpos)
+
+
 def hold_last_pose(clip: Clip, frames: int) -> Clip:
     """The clip followed by `frames` copies of its last frame."""
     pad = {k: np.concatenate([v, np.repeat(v[-1:], frames, axis=0)]) for k in ARRAYS if (v := getattr(clip, k)) is not None}
@@ -256,8 +276,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     # Only the env holds the reference set (~2 GB for the CPU config): one with the extra data added
     # later replaces it rather than sitting beside it.
     extra_on = [bool(cfg.extra_data) and cfg.extra_data_from == 0]
-    env = TrackingEnv(spec, build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec,
-                                                load_reference_clips(cfg, extra_on[0])), env_cfg)
+    env = TrackingEnv(spec, load_reference_set(cfg, spec, extra_on[0]), env_cfg)
     trainer = Trainer(env, cfg.ppo_config())
     if resume:
         load_checkpoint(ckpt, trainer, schedule)
@@ -268,8 +287,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         """From extra_data_from on, track the extra references too (episodes restart)."""
         if cfg.extra_data and not extra_on[0] and it >= cfg.extra_data_from:
             extra_on[0] = True
-            env.set_references(build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec,
-                                                   load_reference_clips(cfg, True)))
+            env.set_references(load_reference_set(cfg, spec, True))
             trainer.vec.refresh()
 
     dcfg = cfg.distill_config()

@@ -1,0 +1,97 @@
+"""Reference streams recorded in the page, as references: which plan each control step follows, the pieces that
+training distils on, and a clear error for a file that is not a stream."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from humanx.cli import MODELS_DIR
+from humanx.data.clip import REACTOR
+from humanx.policy.reference import build_reference_set, qpos_from_clip, qpos_from_page, synthetic_clips
+from humanx.policy.spec import load_spec
+from humanx.policy.streams import StreamError, load_stream, stream_pieces, stream_qpos
+
+FPS = 30.0
+
+
+@pytest.fixture(scope="module")
+def setup():
+    spec = load_spec(MODELS_DIR / "humanoid.xml")
+    model = mujoco.MjModel.from_xml_path(spec.xml_path)
+    dofs = [d for j in json.loads((MODELS_DIR / "skeleton.json").read_text())["joints"] for d in j.get("dofs", [])]
+    return spec, model, dofs
+
+
+def page_frames(clip, dofs_count):
+    quat = Rotation.from_matrix(clip.root_rot[:, REACTOR].astype(np.float64)).as_quat()[:, [3, 0, 1, 2]]
+    frames = np.concatenate([clip.root_pos[:, REACTOR], quat, clip.angles[:, REACTOR, 1:].reshape(clip.frames, -1)], 1)
+    assert frames.shape[1] == 7 + dofs_count
+    return frames
+
+
+def make_stream(dofs):
+    """Two plans of 40 frames, the second sent 0.5 s after the first (it replaces the first's rest), and an actor
+    trace at 20 Hz."""
+    a, b = synthetic_clips(2, 40, seed=4)
+    msgs = [{"type": "reference", "t0": 10.0, "data": page_frames(a, len(dofs)).ravel().tolist()},
+            {"type": "actor-plan", "t0": 10.2, "data": []},
+            {"type": "reference", "t0": 10.5, "data": page_frames(b, len(dofs)).ravel().tolist()}]
+    trace = [{"t": 10.0 + k / 20, "actor": (a.positions[0, 0] + [0.01 * k, 0, 0]).tolist()} for k in range(40)]
+    return {"dofs": dofs, "messages": msgs, "trace": trace}, a, b
+
+
+def test_each_control_step_follows_the_latest_plan_that_has_started(setup, tmp_path):
+    spec, model, dofs = setup
+    stream, a, b = make_stream(dofs)
+    q = stream_qpos(stream, model, FPS)
+    qa, qb = qpos_from_page(model, dofs, page_frames(a, len(dofs))), qpos_from_page(model, dofs, page_frames(b, len(dofs)))
+    assert len(q) == 15 + 40  # the first plan until 0.5 s, then all of the second
+    assert np.allclose(q[:15], qa[:15]) and np.allclose(q[15:], qb)
+    assert not np.allclose(q[15], qa[15])  # the second plan did replace the first
+
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(stream))
+    clips, qpos = stream_pieces([str(path)], model, FPS, piece=20)
+    assert [len(x) for x in qpos] == [20, 20]  # 55 frames: the 15-frame rest is under a second and left out
+    assert np.allclose(np.concatenate(qpos), q[:40])
+    # the actor is the trace's, interpolated to the control steps: 0.01 m per 1/20 s = 0.6 cm per step
+    assert np.allclose(np.diff(clips[0].positions[:, 0, 0, 0]), 0.01 * 20 / FPS, atol=1e-6)
+
+    refs = build_reference_set(model, spec, clips[:1] + a_clip(), [qpos[0], None])
+    assert np.allclose(refs.qpos[:20], qpos[0])
+    assert np.allclose(refs.qpos[20:], qpos_from_clip(model, spec, a_clip()[0]))
+
+
+def a_clip():
+    return synthetic_clips(1, 30, seed=5)
+
+
+def test_a_file_that_is_not_a_stream_is_named(setup, tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"messages": [], "trace": [], "dofs": []}))
+    with pytest.raises(StreamError, match="bad.json"):
+        load_stream(bad)
+    with pytest.raises(StreamError, match="missing.json"):
+        load_stream(tmp_path / "missing.json")
+
+
+def test_training_references_take_the_streams_pieces_as_often_as_configured(setup, tmp_path):
+    from humanx.data.clip import save_clips
+    from humanx.data.clip import DataError
+    from humanx.policy.train import PolicyTrainConfig, load_reference_set
+
+    spec, _, dofs = setup
+    data, stream_path = tmp_path / "clips.npz", tmp_path / "s.json"
+    save_clips(data, synthetic_clips(3, 60, seed=3))
+    stream_path.write_text(json.dumps(make_stream(dofs)[0]))
+    cfg = PolicyTrainConfig(data=str(data), page_streams=[str(stream_path)], stream_piece=20, stream_copies=2)
+    refs = load_reference_set(cfg, spec)
+    assert refs.clips == 3 + 2 * 2 and list(refs.lengths[3:]) == [20] * 4
+    cfg.page_streams = [str(tmp_path / "nope.json")]
+    with pytest.raises(DataError, match="nope.json"):
+        load_reference_set(cfg, spec)
