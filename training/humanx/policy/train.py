@@ -48,8 +48,8 @@ from .env import EnvConfig, TrackingEnv
 from .export import export_policy
 from .ppo import PPOConfig, Trainer
 from .reference import ReferenceSet, build_reference_set, synthetic_clips
-from .streams import StreamError, stream_pieces
 from .spec import PolicySpec, load_spec
+from .streams import StreamError, stream_pieces
 
 CONFIGS = Path(__file__).parent / "configs"
 TASK = "tracking of procedural reference clips (SYNTHETIC data): balance teacher distilled, then PPO + AMP"
