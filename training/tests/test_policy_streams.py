@@ -65,6 +65,9 @@ def test_each_control_step_follows_the_latest_plan_that_has_started(setup, tmp_p
     refs = build_reference_set(model, spec, clips[:1] + a_clip(), [qpos[0], None])
     assert np.allclose(refs.qpos[:20], qpos[0])
     assert np.allclose(refs.qpos[20:], qpos_from_clip(model, spec, a_clip()[0]))
+    for bad in ([qpos[0][:5], None], [qpos[0]]):  # a qpos shorter than its clip; fewer entries than clips
+        with pytest.raises(ValueError, match="one qpos array per clip"):
+            build_reference_set(model, spec, clips[:1] + a_clip(), bad)
 
 
 def a_clip():

@@ -112,7 +112,7 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
     the page); otherwise (None) it comes from the clip's angles (qpos_from_clip). The actor always from the clip."""
     if not clips:
         raise ValueError("no clips to build a reference set from")
-    if qpos is not None and [c.frames if q is None else len(q) for q, c in zip(qpos, clips)] + [len(qpos)] != [c.frames for c in clips] + [len(clips)]:
+    if qpos is not None and (len(qpos) != len(clips) or any(q is not None and len(q) != c.frames for q, c in zip(qpos, clips))):
         raise ValueError("build_reference_set: one qpos array per clip, as many frames as the clip")
     data = mujoco.MjData(model)
     body_ids = [model.body(n).id for n in spec.joint_names]
