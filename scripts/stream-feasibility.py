@@ -14,7 +14,6 @@ and the lowest reference pelvis height.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import mujoco
@@ -22,9 +21,10 @@ import numpy as np
 
 from humanx.policy.feasibility import OUTSIDE_MARGIN, cop_outside_support
 from humanx.policy.reference import qpos_from_page, qvel_from_qpos
+from humanx.policy.spec import load_spec
+from humanx.policy.streams import StreamError, load_stream
 
 ROOT = Path(__file__).resolve().parent.parent
-FPS = 30.0
 
 
 def main() -> None:
@@ -33,23 +33,22 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=10, help="frames of each plan that count (the stride)")
     ap.add_argument("--windows", default="0,24,42", help="window starts, seconds from the first plan")
     args = ap.parse_args()
-    model = mujoco.MjModel.from_xml_path(str(ROOT / "public/models/humanoid.xml"))
+    spec = load_spec(ROOT / "public/models/humanoid.xml")
+    model, fps = mujoco.MjModel.from_xml_path(spec.xml_path), spec.fps
     starts = [float(s) for s in args.windows.split(",")]
     for path in args.streams:
         try:
-            stream = json.loads(Path(path).read_text())
-            msgs = [m for m in stream["messages"] if m["type"] == "reference"]
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise SystemExit(f"{path}: not a recorded stream ({type(e).__name__}: {e})") from None
-        if not msgs:
-            raise SystemExit(f"{path}: no reference messages")
+            stream = load_stream(Path(path))
+        except StreamError as e:
+            raise SystemExit(str(e)) from None
+        msgs = [m for m in stream["messages"] if m["type"] == "reference"]
         t0 = msgs[0]["t0"]
         rows = {s: ([], []) for s in starts}
         for m in msgs:
             q = qpos_from_page(model, stream["dofs"], m["data"])[: args.frames]
             if len(q) < 3:
                 continue
-            out = cop_outside_support(model, q, qvel_from_qpos(model, q, 1 / FPS), FPS)[1:-1]  # (0 at the end frames)
+            out = cop_outside_support(model, q, qvel_from_qpos(model, q, 1 / fps), fps)[1:-1]  # (0 at the end frames)
             window = max(s for s in starts if s <= max(m["t0"] - t0, starts[0]))
             rows[window][0].extend(out > OUTSIDE_MARGIN)
             rows[window][1].append(q[:, 2].min())
