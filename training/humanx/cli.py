@@ -384,7 +384,7 @@ def cmd_eval_policy(args: argparse.Namespace) -> None:
     from .data.clip import DataError
     from .eval.metrics import EvalError
     from .eval.suite import update_doc
-    from .policy.evaluate import OURS, PD, PHC, TEACHER, PolicyBudget, PolicyError, describe, evaluate_policies, markdown_table
+    from .policy.evaluate import LOOKAHEAD, OURS, PD, PHC, TEACHER, PolicyBudget, PolicyError, describe, evaluate_policies, markdown_table
 
     if args.clips < 0 or args.iv_every < 1 or args.envs < 1 or args.assist < 0:
         raise UserError("--clips must be >= 0, --iv-every and --envs >= 1, --assist >= 0")
@@ -400,6 +400,8 @@ def cmd_eval_policy(args: argparse.Namespace) -> None:
         methods[OURS] = Path(args.policy)
     if args.teacher:
         methods[TEACHER] = None
+    if args.lookahead:
+        methods[LOOKAHEAD] = None
     if not methods:
         raise UserError("every row is switched off (--no-pd, --no-phc, --no-policy)")
     budget = PolicyBudget(clips=args.clips, assist=args.assist, iv_every=args.iv_every, envs=args.envs, seed=args.seed)
@@ -414,6 +416,7 @@ def cmd_eval_policy(args: argparse.Namespace) -> None:
     cmd += " --no-phc" if args.no_phc else f" --phc {_rel(args.phc)}"
     cmd += " --no-policy" if args.no_policy else f" --policy {_rel(args.policy)}"
     cmd += " --teacher" if args.teacher else ""
+    cmd += " --lookahead" if args.lookahead else ""
     table = markdown_table(res["rows"])
     if args.doc and update_doc(Path(args.doc), "policy-eval", describe(res, cmd) + table):
         print(f"updated the table in {args.doc}")
@@ -541,6 +544,8 @@ def _add_eval_parsers(sub) -> None:
     ep.add_argument("--no-policy", action="store_true", help="leave the 'Ours' row out")
     ep.add_argument("--teacher", action="store_true", help="add the balance teacher the policy is distilled from "
                    "(privileged state, no assist): the ceiling of distillation")
+    ep.add_argument("--lookahead", action="store_true", help="add the look-ahead teacher (the balance teacher steered "
+                   "by short roll-outs of itself; policy/lookahead.py): about 30x slower than --teacher")
     ep.add_argument("--iv-every", type=int, default=5, help="interpenetration volume on every k-th frame")
     ep.add_argument("--envs", type=int, default=16, help="clips simulated side by side")
     ep.add_argument("--seed", type=int, default=0, help="seed of IV's Monte Carlo points")

@@ -171,3 +171,30 @@ def test_a_distillation_only_run_exports_a_sidecar_the_page_can_parse(tmp_path):
 
     training = json.loads((tmp_path / "run" / "policy.json").read_text(), parse_constant=no_constants)["training"]
     assert training["iterations"] == 0 and training["final_success_rate"] is None
+
+
+def test_a_run_can_start_from_another_runs_networks_and_label_with_the_look_ahead_teacher(tmp_path, capsys):
+    clips = tmp_path / "clips.npz"
+    save_clips(clips, synthetic_clips(2, 60, seed=3, motion=0.3))
+    cfg = json.loads((CONFIGS / "cpu.json").read_text())
+    cfg.update(num_envs=4, iterations=0, max_clips=0, standing_clips=0, hold_end=0, data=str(clips), extra_data=[],
+               out=str(tmp_path / "first"))
+    cfg["distill"] = {"rounds": 1, "steps_per_round": 4, "beta_rounds": 1, "batch": 16}
+    cfg["ppo"].update(hidden=[16, 16])
+    (tmp_path / "first.json").write_text(json.dumps(cfg))
+    assert main(["train-policy", "--config", str(tmp_path / "first.json"), "--no-progress"]) == 0
+    # the second run distills at learning rate 0: its networks stay the first run's if (and only if) it started there
+    cfg.update(out=str(tmp_path / "second"), init=str(tmp_path / "first" / "checkpoint.pt"))
+    cfg["distill"].update(learning_rate=0.0, lookahead={"horizon": 2, "candidates": [[0, 0], [1, 0]]})
+    (tmp_path / "second.json").write_text(json.dumps(cfg))
+    assert main(["train-policy", "--config", str(tmp_path / "second.json"), "--no-progress"]) == 0
+    first, second = (torch.load(tmp_path / r / "checkpoint.pt", weights_only=False)["actor_state_dict"]
+                     for r in ("first", "second"))
+    moving = [k for k in first if "normalizer" not in k]  # the normaliser takes in the new round's observations
+    assert moving and all(torch.equal(first[k], second[k]) for k in moving)
+
+    cfg.update(out=str(tmp_path / "third"), init=str(tmp_path / "nope.pt"))
+    (tmp_path / "third.json").write_text(json.dumps(cfg))
+    capsys.readouterr()
+    assert main(["train-policy", "--config", str(tmp_path / "third.json"), "--no-progress"]) != 0
+    assert "nope.pt: no checkpoint to start from" in capsys.readouterr().err

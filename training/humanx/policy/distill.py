@@ -21,6 +21,7 @@ from tensordict import TensorDict
 from tqdm import tqdm
 
 from .env import TrackingEnv
+from .lookahead import LookaheadConfig, LookaheadTeacher
 from .ppo import Trainer
 from .teacher import BalanceTeacher, TeacherGains
 
@@ -36,11 +37,16 @@ class DistillConfig:
     learning_rate: float = 5e-4
     action_noise: float = 0.05  # std added to the executed action (more varied states to label)
     teacher: dict | None = None  # TeacherGains fields
+    lookahead: dict | None = None  # LookaheadConfig fields: label with the look-ahead teacher (lookahead.py) instead
 
 
 def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bool = True) -> list[dict]:
     """Fit trainer's actor to the teacher on env (assist should be 0); returns one log row per round."""
-    teacher = BalanceTeacher(env, TeacherGains(**(cfg.teacher or {})))
+    gains = TeacherGains(**(cfg.teacher or {}))
+    if cfg.lookahead is None:
+        teacher = BalanceTeacher(env, gains)
+    else:
+        teacher = LookaheadTeacher(env, gains, LookaheadConfig(**cfg.lookahead))
     actor = trainer.runner.alg.actor
     params = [p for n, p in actor.named_parameters() if "distribution" not in n]  # the mean network, not the std
     opt = torch.optim.Adam(params, lr=cfg.learning_rate)

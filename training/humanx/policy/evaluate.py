@@ -12,7 +12,9 @@ as y_real (no capture noise, no mismatch: ŷ = y_real, so w = 0). Rows:
 - "Balance teacher" (optional): teacher.BalanceTeacher, the controller the
   policy is distilled from, without assist. It reads privileged state (contacts,
   Jacobians), so it is not a row of the paper's table: it is the ceiling that
-  distillation starts from.
+  distillation starts from;
+- "Look-ahead teacher" (optional): lookahead.LookaheadTeacher, the balance
+  teacher steered by short roll-outs of itself (privileged too; ~30x slower).
 
 As in the paper, reactor-actor collisions are switched off during the
 evaluation (the actor's kinematic geoms collide with nothing), otherwise the
@@ -64,6 +66,7 @@ from .spec import PolicySpec, load_spec
 PD, PHC, OURS = "PD + assist", "PHC (no actor-aware terms)", "Ours (actor-aware)"
 METHODS = (PD, PHC, OURS)  # the rows of the paper's Tab. 8
 TEACHER = "Balance teacher (privileged, distillation source)"  # optional, after them
+LOOKAHEAD = "Look-ahead teacher (privileged, roll-outs of the balance teacher)"  # optional, last
 MAX_MEAN_ERROR = 0.5  # m: PHC's failure threshold on the mean joint position error
 ERRORS = ("mpjpe_mm", "acc_mm", "vel_mm")
 
@@ -161,6 +164,13 @@ def teacher_actions(env: TrackingEnv) -> Act:
     from .teacher import BalanceTeacher
 
     teacher = BalanceTeacher(env)
+    return lambda obs: teacher.actions()
+
+
+def lookahead_actions(env: TrackingEnv) -> Act:
+    from .lookahead import LookaheadTeacher
+
+    teacher = LookaheadTeacher(env)
     return lambda obs: teacher.actions()
 
 
@@ -330,7 +340,7 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
                             np.arange(1, n, budget.iv_every), np.random.default_rng([budget.seed, c]), budget.iv_samples)
 
     rows = []
-    for name in METHODS + (TEACHER,):
+    for name in METHODS + (TEACHER, LOOKAHEAD):
         if name not in methods:
             continue
         path = methods[name]
@@ -342,8 +352,8 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
             continue
         t1 = time.perf_counter()
         spec = base if path is None else policy_spec(xml, Path(path))
-        if name == TEACHER:
-            make_act = teacher_actions
+        if name in (TEACHER, LOOKAHEAD):
+            make_act = teacher_actions if name == TEACHER else lookahead_actions
         else:
             act = zero_actions(spec) if path is None else onnx_policy(Path(path), spec)
             make_act = lambda env: act  # used within this iteration only

@@ -80,7 +80,9 @@ class TeacherGains:
 
 
 class BalanceTeacher:
-    def __init__(self, env: TrackingEnv, gains: TeacherGains | None = None) -> None:
+    def __init__(self, env: TrackingEnv, gains: TeacherGains | None = None, tau_ref: np.ndarray | None = None) -> None:
+        """`tau_ref`: the feed-forward torques of `_reference_torques` for env.refs, when another teacher on the same
+        references has them already."""
         self.env, self.g = env, gains or TeacherGains()
         m = env.model
         self.floor = m.geom("floor").id
@@ -98,7 +100,10 @@ class BalanceTeacher:
         self.ankles = [env.spec.joint_names.index(f"{s}_ankle") for s in ("left", "right")]
         # the ankle's height when its foot is flat on the floor, as the references have it
         self.ankle_stand = float(np.percentile(env.refs.pos[:, self.ankles, 2], 5))
-        self.tau_ref = self._reference_torques(act_dof) if self.g.feedforward else None
+        self.tau_ref = tau_ref if tau_ref is not None or not self.g.feedforward else self._reference_torques(act_dof)
+        # per env, world-frame horizontal shifts of the swing feet's and the pelvis's targets (lookahead.py sets them)
+        self.swing_offset = np.zeros((env.cfg.num_envs, 2))
+        self.pelvis_offset = np.zeros((env.cfg.num_envs, 2))
 
     def _reference_torques(self, act_dof: np.ndarray) -> np.ndarray:
         """(F, nu): each actuated hinge's torque that moves the body along the reference, from inverse dynamics
@@ -157,6 +162,7 @@ class BalanceTeacher:
             targets = env.refs.pos[f, self.ankles].copy()
             targets[:, :2] += (g.place * (d.xpos[env.pelvis, :2] - env.refs.qpos[f, :2])
                                + g.place_vel * (d.qvel[:2] - env.refs.qvel[f, :2]))
+            targets[:, :2] += self.swing_offset[i]
             stance = (load > 1.0) & ~swing
             if not stance.any():
                 stance = load > 1.0  # the reference lifts every loaded foot: push with those anyway
@@ -165,6 +171,7 @@ class BalanceTeacher:
                 tau += g.feedforward * self.tau_ref[f]
             if stance.any():
                 qref = env.refs.qpos[f].copy()
+                qref[:2] += self.pelvis_offset[i]
                 if load.sum() > 1.0:
                     feet = np.stack([d.xpos[leg[1], :2] for leg in self.legs]) - env.refs.pos[f, self.ankles, :2]
                     qref[:2] += g.support * (load @ feet) / load.sum()

@@ -99,6 +99,9 @@ class PolicyTrainConfig:
     checkpoint_every: int = 25
     seed: int = 0
     distill: dict = field(default_factory=dict)  # DistillConfig fields; empty: PPO starts from the PD tracker
+    # A checkpoint.pt whose actor and critic (observation normalisers included) a new run starts from, e.g. a student
+    # of the balance teacher that DAgger rounds with the look-ahead teacher go on from ("": fresh networks).
+    init: str = ""
     critic_warmup: int = 0  # first PPO iterations that train the critic only (the actor frozen)
     ppo: dict = field(default_factory=dict)  # PPOConfig fields
     env: dict = field(default_factory=dict)  # EnvConfig fields other than CURRICULUM_OWNED
@@ -281,6 +284,10 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     if resume:
         load_checkpoint(ckpt, trainer, schedule)
         schedule.apply(env_cfg)
+    elif cfg.init:
+        if not Path(cfg.init).is_file():
+            raise DataError(f"{cfg.init}: no checkpoint to start from (init)")
+        trainer.runner.load(cfg.init, load_cfg={"actor": True, "critic": True}, map_location=trainer.cfg.device)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2) + "\n")
 
     def maybe_add_extra(it: int) -> None:

@@ -1,0 +1,103 @@
+"""A look-ahead teacher: the balance teacher, steered by short roll-outs of itself.
+
+The balance teacher (teacher.py) reacts to the body's error now. Where the reactor walks it fails by falling
+behind or running past the reference with its head still up (docs/policy/README.md): where the next foot must
+land to keep pace is decided by what happens over the next half second, which a feedback rule does not see.
+Here, every `every` control steps and for every env, copies of the simulator state run the teacher `horizon`
+steps ahead with each of a few shifts of its swing-foot and pelvis targets (forward, back and sideways along the
+reference's walk), and the env then runs the teacher with the shift whose roll-out kept closest to the
+reference (mean joint distance, the success metric's; a fall costs the rest of the horizon). This is sampling
+MPC over one decision (as MuJoCo MPC's predictive samplers, with the teacher as the nominal controller); like
+the balance teacher it reads privileged state, so the policy is distilled from it (distill.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .env import EnvConfig, TrackingEnv
+from .teacher import BalanceTeacher, TeacherGains
+
+# the env state that the roll-outs copy besides MjData
+_ENV_STATE = ("clip", "frame", "start", "steps", "mismatch", "real_hist", "feat")
+
+
+@dataclass
+class LookaheadConfig:
+    horizon: int = 15  # control steps each candidate is rolled out (0.5 s, about one step of a walk)
+    every: int = 3  # control steps between choices
+    swing_step: float = 0.1  # m, the swing-foot target's shift per unit of a candidate
+    pelvis_step: float = 0.1  # m, the pelvis target's
+    # candidate shifts in units of the steps: (along the walk, to its left); the first, no shift, wins ties
+    candidates: tuple = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1), (2, 0), (-2, 0))
+    fall_cost: float = 10.0  # m per remaining step of the horizon, for a roll-out whose head goes below the fall line
+
+
+class LookaheadTeacher:
+    def __init__(self, env: TrackingEnv, gains: TeacherGains | None = None, cfg: LookaheadConfig | None = None) -> None:
+        self.env, self.cfg = env, cfg or LookaheadConfig()
+        self.teacher = BalanceTeacher(env, gains)
+        k = len(self.cfg.candidates)
+        # The roll-outs run on the env's own model (its collision settings) in an env of k MjData.
+        self.scratch = TrackingEnv(env.spec, env.refs, EnvConfig(num_envs=k, assist=0.0, actor_noise=0.0,
+                                                                  mismatch_prob=0.0, auto_reset=False))
+        self.scratch.model = env.model
+        self.scratch.datas = [mujoco.MjData(env.model) for _ in range(k)]
+        self.rollout_teacher = BalanceTeacher(self.scratch, gains, tau_ref=self.teacher.tau_ref)
+        self.units = np.array(self.cfg.candidates, dtype=float)
+        self.due = np.zeros(env.cfg.num_envs, dtype=int)  # control steps until each env's next choice
+        self.choice = np.zeros(env.cfg.num_envs, dtype=int)
+        self.fall_line = env.cfg.fall_head_frac * env.spec.height
+
+    def _directions(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Unit vectors along env i's reference walk over the horizon (the pelvis heading if it barely moves), left."""
+        env = self.env
+        f0 = env.frame[i]
+        f1 = env._clip_frame(np.array([i]), self.cfg.horizon)[0]
+        walk = env.refs.qpos[f1, :2] - env.refs.qpos[f0, :2]
+        if np.linalg.norm(walk) < 0.05:
+            walk = env.datas[i].xmat[env.pelvis].reshape(3, 3)[:2, 0]
+        fwd = walk / max(np.linalg.norm(walk), 1e-9)
+        return fwd, np.array([-fwd[1], fwd[0]])
+
+    def _choose(self, i: int) -> int:
+        env, sim, cfg = self.env, self.scratch, self.cfg
+        sim.refs = env.refs
+        for d in sim.datas:
+            mujoco.mj_copyData(d, env.model, env.datas[i])
+        for name in _ENV_STATE:
+            getattr(sim, name)[:] = getattr(env, name)[i]
+        fwd, left = self._directions(i)
+        shifts = self.units[:, :1] * fwd + self.units[:, 1:] * left
+        self.rollout_teacher.swing_offset[:] = cfg.swing_step * shifts
+        self.rollout_teacher.pelvis_offset[:] = cfg.pelvis_step * shifts
+        k = len(shifts)
+        cost, alive = np.zeros(k), np.ones(k, bool)
+        horizon = cfg.horizon
+        for h in range(horizon):
+            sim.step(self.rollout_teacher.actions())
+            sim.transitions.clear()
+            pos = np.stack([d.xpos[sim.body_ids] for d in sim.datas])
+            err = np.linalg.norm(pos - env.refs.pos[sim.frame], axis=-1).mean(-1)
+            fell = alive & (pos[:, sim.head, 2] < self.fall_line)
+            cost += np.where(alive, err, 0.0) + np.where(fell, cfg.fall_cost * (horizon - h), 0.0)
+            alive &= ~fell
+        cost[0] -= 1e-6
+        return int(np.argmin(cost))
+
+    def actions(self) -> np.ndarray:
+        """(N, nu) the balance teacher's actions with each env's chosen shifts (chosen anew where due)."""
+        env, cfg = self.env, self.cfg
+        restarted = env.steps == 0
+        for i in np.flatnonzero((self.due <= 0) | restarted):
+            self.choice[i] = self._choose(i)
+            self.due[i] = cfg.every
+            fwd, left = self._directions(i)
+            shift = self.units[self.choice[i], 0] * fwd + self.units[self.choice[i], 1] * left
+            self.teacher.swing_offset[i] = cfg.swing_step * shift
+            self.teacher.pelvis_offset[i] = cfg.pelvis_step * shift
+        self.due -= 1
+        return self.teacher.actions()
