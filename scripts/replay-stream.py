@@ -4,8 +4,9 @@ The page's `reference` messages (Y-up root pose + hinge angles in skeleton.json'
 30 fps, each replacing what was queued from its t0 on) become one reference clip: at every
 control step the latest message that has started, at that step's frame. The recorded actor
 (the trace's joints, interpolated to each control step) is y_real and ŷ. The reactor starts on
-the stream's first frame and is tracked, without root assist, by a policy.onnx or by the balance
-teacher; after a fall it is put back on the reference's frame there, as the page stands it up.
+the stream's first frame and is tracked, without root assist, by a policy.onnx, by the balance
+teacher or by the look-ahead teacher; after a fall it is put back on the reference's frame there,
+as the page stands it up.
 `--hold S` appends S seconds of the stream's last frame (does a pose that the stream ends in
 stay held?).
 
@@ -14,8 +15,8 @@ One replay is chaotic: a 1.5 % change in one teacher gain moved two recordings' 
 on its actions (seeds 1..N) and prints the falls per run, the spread that a change has to beat. Where the
 reference's own head is below the fall line (plans that lie down), no fall is counted.
 
-Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--no-policy]
-       [--hold 0] [--seeds 1] [--noise 0]
+Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--lookahead]
+       [--no-policy] [--hold 0] [--seeds 1] [--noise 0]
 Prints, per controller and run: the lowest head height, the largest pelvis distance to the reference,
 and when it fell (head below the fall line); with several runs, the falls of each.
 """
@@ -30,6 +31,7 @@ import numpy as np
 
 from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import onnx_policy, policy_spec
+from humanx.policy.lookahead import LookaheadTeacher
 from humanx.policy.reference import build_reference_set
 from humanx.policy.spec import FALL_HEAD_FRAC
 from humanx.policy.streams import StreamError, load_stream, stream_clip, stream_qpos
@@ -43,7 +45,8 @@ def main() -> None:
     ap.add_argument("stream")
     ap.add_argument("--policy", default=str(ROOT / "public/models/policy.onnx"))
     ap.add_argument("--teacher", action="store_true", help="also run the balance teacher")
-    ap.add_argument("--no-policy", action="store_true", help="leave the policy out (with --teacher)")
+    ap.add_argument("--lookahead", action="store_true", help="also run the look-ahead teacher (~30x slower)")
+    ap.add_argument("--no-policy", action="store_true", help="leave the policy out (with --teacher / --lookahead)")
     ap.add_argument("--hold", type=float, default=0.0, help="seconds of the last frame appended")
     ap.add_argument("--seeds", type=int, default=1, help="runs per controller")
     ap.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise added to each action")
@@ -71,7 +74,7 @@ def main() -> None:
         if who == "policy":
             act = onnx_policy(Path(args.policy), spec)
         else:
-            teacher = BalanceTeacher(env)
+            teacher = BalanceTeacher(env) if who == "teacher" else LookaheadTeacher(env)
 
             def act(_obs: np.ndarray) -> np.ndarray:  # the teacher reads the env's state, not the observation
                 return teacher.actions()
@@ -88,10 +91,13 @@ def main() -> None:
                 env.frame[0] = t
                 env._begin(np.array([0]))
                 obs = env.observe()
+                if who == "lookahead":
+                    teacher.due[0] = 0  # choose again from the stood-up state
         rows = np.array(rows)
         return rows[:, 0].min(), rows[:, 1].max(), falls
 
-    for who in (["policy"] if not args.no_policy else []) + (["teacher"] if args.teacher else []):
+    for who in (["policy"] if not args.no_policy else []) + (["teacher"] if args.teacher else []) + (
+            ["lookahead"] if args.lookahead else []):
         counts = []
         for seed in range(1, args.seeds + 1):
             lowest, far, falls = replay(who, seed)

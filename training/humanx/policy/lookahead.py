@@ -9,6 +9,13 @@ reference's walk), and the env then runs the teacher with the shift whose roll-o
 reference (mean joint distance, the success metric's; a fall costs the rest of the horizon). This is sampling
 MPC over one decision (as MuJoCo MPC's predictive samplers, with the teacher as the nominal controller); like
 the balance teacher it reads privileged state, so the policy is distilled from it (distill.py).
+
+Measured (no assist; `humanx eval-policy --no-pd --no-phc --no-policy --teacher --lookahead --doc ''`): the 126
+test clips 77.0 % -> 93.7 % (hug 1 -> 9, push 6 -> 9, high five 3 -> 8, handshake 3 -> 7 of 9; E_mpjpe over all
+clips 161.6 -> 35.1 mm), the 126 validation clips 99 -> 118, at 34x the balance teacher's cost. On the plain
+teacher's 27 failed validation clips: only the swing target shifted (0.06 m steps) 7 fixed, with the pelvis's
+target shifted by half as much 16, by as much 20 (these defaults), the pelvis's alone 15; 5 candidates every 5
+steps over 12: 13; the shifts weighted by exp(-cost / T) instead of the best one (MPPI): 17 (T 0.1), 9 (T 0.4).
 """
 
 from __future__ import annotations
@@ -49,7 +56,6 @@ class LookaheadTeacher:
         self.rollout_teacher = BalanceTeacher(self.scratch, gains, tau_ref=self.teacher.tau_ref)
         self.units = np.array(self.cfg.candidates, dtype=float)
         self.due = np.zeros(env.cfg.num_envs, dtype=int)  # control steps until each env's next choice
-        self.choice = np.zeros(env.cfg.num_envs, dtype=int)
         self.fall_line = env.cfg.fall_head_frac * env.spec.height
 
     def _directions(self, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -63,7 +69,7 @@ class LookaheadTeacher:
         fwd = walk / max(np.linalg.norm(walk), 1e-9)
         return fwd, np.array([-fwd[1], fwd[0]])
 
-    def _choose(self, i: int) -> int:
+    def _choose(self, i: int) -> np.ndarray:
         env, sim, cfg = self.env, self.scratch, self.cfg
         sim.refs = env.refs
         for d in sim.datas:
@@ -86,17 +92,15 @@ class LookaheadTeacher:
             cost += np.where(alive, err, 0.0) + np.where(fell, cfg.fall_cost * (horizon - h), 0.0)
             alive &= ~fell
         cost[0] -= 1e-6
-        return int(np.argmin(cost))
+        return shifts[int(np.argmin(cost))]
 
     def actions(self) -> np.ndarray:
         """(N, nu) the balance teacher's actions with each env's chosen shifts (chosen anew where due)."""
         env, cfg = self.env, self.cfg
         restarted = env.steps == 0
         for i in np.flatnonzero((self.due <= 0) | restarted):
-            self.choice[i] = self._choose(i)
+            shift = self._choose(i)
             self.due[i] = cfg.every
-            fwd, left = self._directions(i)
-            shift = self.units[self.choice[i], 0] * fwd + self.units[self.choice[i], 1] * left
             self.teacher.swing_offset[i] = cfg.swing_step * shift
             self.teacher.pelvis_offset[i] = cfg.pelvis_step * shift
         self.due -= 1
