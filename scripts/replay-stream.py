@@ -45,7 +45,7 @@ def main() -> None:
     ap.add_argument("stream")
     ap.add_argument("--policy", default=str(ROOT / "public/models/policy.onnx"))
     ap.add_argument("--teacher", action="store_true", help="also run the balance teacher")
-    ap.add_argument("--lookahead", action="store_true", help="also run the look-ahead teacher (~30x slower)")
+    ap.add_argument("--lookahead", action="store_true", help="also run the look-ahead teacher (~34x slower)")
     ap.add_argument("--no-policy", action="store_true", help="leave the policy out (with --teacher / --lookahead)")
     ap.add_argument("--hold", type=float, default=0.0, help="seconds of the last frame appended")
     ap.add_argument("--seeds", type=int, default=1, help="runs per controller")

@@ -545,7 +545,7 @@ def _add_eval_parsers(sub) -> None:
     ep.add_argument("--teacher", action="store_true", help="add the balance teacher the policy is distilled from "
                    "(privileged state, no assist): the ceiling of distillation")
     ep.add_argument("--lookahead", action="store_true", help="add the look-ahead teacher (the balance teacher steered "
-                   "by short roll-outs of itself; policy/lookahead.py): about 30x slower than --teacher")
+                   "by short roll-outs of itself; policy/lookahead.py): about 34x slower than --teacher")
     ep.add_argument("--iv-every", type=int, default=5, help="interpenetration volume on every k-th frame")
     ep.add_argument("--envs", type=int, default=16, help="clips simulated side by side")
     ep.add_argument("--seed", type=int, default=0, help="seed of IV's Monte Carlo points")

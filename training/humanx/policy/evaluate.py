@@ -14,7 +14,7 @@ as y_real (no capture noise, no mismatch: ŷ = y_real, so w = 0). Rows:
   Jacobians), so it is not a row of the paper's table: it is the ceiling that
   distillation starts from;
 - "Look-ahead teacher" (optional): lookahead.LookaheadTeacher, the balance
-  teacher steered by short roll-outs of itself (privileged too; ~30x slower).
+  teacher steered by short roll-outs of itself (privileged too; ~34x slower).
 
 As in the paper, reactor-actor collisions are switched off during the
 evaluation (the actor's kinematic geoms collide with nothing), otherwise the
