@@ -88,11 +88,9 @@ def main() -> None:
             rows.append((d.xpos[env.body_ids[head], 2], np.linalg.norm(d.xpos[env.pelvis, :2] - refs.pos[t, 0, :2])))
             if rows[-1][0] < fall_line and not ref_down[t] and t + 1 < T:
                 falls.append(t / spec.fps)
-                env.frame[0] = t
+                env.frame[0], env.steps[0] = t, 0  # a new episode there (the look-ahead chooses anew)
                 env._begin(np.array([0]))
                 obs = env.observe()
-                if who == "lookahead":
-                    teacher.due[0] = 0  # choose again from the stood-up state
         rows = np.array(rows)
         return rows[:, 0].min(), rows[:, 1].max(), falls
 

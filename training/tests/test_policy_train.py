@@ -153,15 +153,21 @@ def test_hold_last_pose_appends_still_frames():
     assert not (clip.positions[0] == clip.positions[-1]).all()  # the clip moves: the check above can fail
 
 
-def test_a_distillation_only_run_exports_a_sidecar_the_page_can_parse(tmp_path):
-    # iterations 0 (the shipped student): no PPO row to report, which once came out as NaN, not JSON
+def tiny_distillation_config(tmp_path, out: str) -> dict:
+    """cpu.json cut to one DAgger round of 4 envs x 4 steps on two synthetic clips, no PPO, into tmp_path/out."""
     clips = tmp_path / "clips.npz"
     save_clips(clips, synthetic_clips(2, 60, seed=3, motion=0.3))
     cfg = json.loads((CONFIGS / "cpu.json").read_text())
     cfg.update(num_envs=4, iterations=0, max_clips=0, standing_clips=0, hold_end=0, data=str(clips), extra_data=[],
-               out=str(tmp_path / "run"))
+               out=str(tmp_path / out))
     cfg["distill"] = {"rounds": 1, "steps_per_round": 4, "beta_rounds": 1, "batch": 16}
     cfg["ppo"].update(hidden=[16, 16])
+    return cfg
+
+
+def test_a_distillation_only_run_exports_a_sidecar_the_page_can_parse(tmp_path):
+    # iterations 0 (the shipped student): no PPO row to report, which once came out as NaN, not JSON
+    cfg = tiny_distillation_config(tmp_path, "run")
     path = tmp_path / "distill.json"
     path.write_text(json.dumps(cfg))
     assert main(["train-policy", "--config", str(path), "--no-progress"]) == 0
@@ -174,13 +180,7 @@ def test_a_distillation_only_run_exports_a_sidecar_the_page_can_parse(tmp_path):
 
 
 def test_a_run_can_start_from_another_runs_networks_and_label_with_the_look_ahead_teacher(tmp_path, capsys):
-    clips = tmp_path / "clips.npz"
-    save_clips(clips, synthetic_clips(2, 60, seed=3, motion=0.3))
-    cfg = json.loads((CONFIGS / "cpu.json").read_text())
-    cfg.update(num_envs=4, iterations=0, max_clips=0, standing_clips=0, hold_end=0, data=str(clips), extra_data=[],
-               out=str(tmp_path / "first"))
-    cfg["distill"] = {"rounds": 1, "steps_per_round": 4, "beta_rounds": 1, "batch": 16}
-    cfg["ppo"].update(hidden=[16, 16])
+    cfg = tiny_distillation_config(tmp_path, "first")
     (tmp_path / "first.json").write_text(json.dumps(cfg))
     assert main(["train-policy", "--config", str(tmp_path / "first.json"), "--no-progress"]) == 0
     # the second run distills at learning rate 0: its networks stay the first run's if (and only if) it started there

@@ -60,10 +60,12 @@ class TrackingEnv:
         refs: ReferenceSet,
         cfg: EnvConfig,
         amp_reward: Callable[[np.ndarray], np.ndarray] | None = None,
+        model: mujoco.MjModel | None = None,
     ) -> None:
+        """`model`: another env's MjModel to simulate on (its collision settings shared); default: spec's XML."""
         self.spec, self.refs, self.cfg = spec, refs, cfg
         self.amp_reward = amp_reward
-        self.model = mujoco.MjModel.from_xml_path(spec.xml_path)
+        self.model = model if model is not None else mujoco.MjModel.from_xml_path(spec.xml_path)
         skeleton = json.loads(Path(spec.skeleton_path).read_text())
         self.placer = ActorPlacer(self.model, skeleton)
         self.datas = [mujoco.MjData(self.model) for _ in range(cfg.num_envs)]

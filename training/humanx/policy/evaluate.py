@@ -160,18 +160,18 @@ def zero_actions(spec: PolicySpec) -> Act:
     return lambda obs: np.zeros((len(obs), nu))
 
 
-def teacher_actions(env: TrackingEnv) -> Act:
+def teacher_actions(name: str) -> MakeAct:
+    """The teacher row `name`'s controller, made per batch of envs."""
+    from .lookahead import LookaheadTeacher
     from .teacher import BalanceTeacher
 
-    teacher = BalanceTeacher(env)
-    return lambda obs: teacher.actions()
+    make_teacher = {TEACHER: BalanceTeacher, LOOKAHEAD: LookaheadTeacher}[name]
 
+    def make(env: TrackingEnv) -> Act:
+        teacher = make_teacher(env)
+        return lambda obs: teacher.actions()
 
-def lookahead_actions(env: TrackingEnv) -> Act:
-    from .lookahead import LookaheadTeacher
-
-    teacher = LookaheadTeacher(env)
-    return lambda obs: teacher.actions()
+    return make
 
 
 def disable_actor_collisions(model: mujoco.MjModel) -> int:
@@ -353,7 +353,7 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
         t1 = time.perf_counter()
         spec = base if path is None else policy_spec(xml, Path(path))
         if name in (TEACHER, LOOKAHEAD):
-            make_act = teacher_actions if name == TEACHER else lookahead_actions
+            make_act = teacher_actions(name)
         else:
             act = zero_actions(spec) if path is None else onnx_policy(Path(path), spec)
             make_act = lambda env: act  # used within this iteration only

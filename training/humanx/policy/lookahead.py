@@ -50,9 +50,7 @@ class LookaheadTeacher:
         k = len(self.cfg.candidates)
         # The roll-outs run on the env's own model (its collision settings) in an env of k MjData.
         self.scratch = TrackingEnv(env.spec, env.refs, EnvConfig(num_envs=k, assist=0.0, actor_noise=0.0,
-                                                                  mismatch_prob=0.0, auto_reset=False))
-        self.scratch.model = env.model
-        self.scratch.datas = [mujoco.MjData(env.model) for _ in range(k)]
+                                                                  mismatch_prob=0.0, auto_reset=False), model=env.model)
         self.rollout_teacher = BalanceTeacher(self.scratch, gains, tau_ref=self.teacher.tau_ref)
         self.units = np.array(self.cfg.candidates, dtype=float)
         self.due = np.zeros(env.cfg.num_envs, dtype=int)  # control steps until each env's next choice
