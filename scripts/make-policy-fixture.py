@@ -31,7 +31,6 @@ from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import policy_spec
 from humanx.policy.obs import self_features
 from humanx.policy.reference import build_reference_set
-from humanx.policy.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -43,7 +42,7 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "tests/integration/policy-parity.fixture.json"))
     args = ap.parse_args()
 
-    spec = load_spec(ROOT / "public/models/humanoid.xml")
+    spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))  # the interface it was trained with
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
     clips = [c for c in load_clips(Path(args.data)) if c.kind in ("handshake", "push", "walk_at")][:6]
     refs = build_reference_set(model, spec, clips)
@@ -57,19 +56,19 @@ def main() -> None:
     env.feat[:] = self_features(st["pos"], st["rot"], st["vel"], st["angvel"])
     obs = env.observe()
 
-    trained = policy_spec(Path(spec.xml_path), Path(args.policy))  # the action mapping the policy was trained with
     sess = ort.InferenceSession(args.policy, providers=["CPUExecutionProvider"])
     actions = np.concatenate([sess.run(None, {sess.get_inputs()[0].name: o[None]})[0] for o in obs])
     states = []
     for i, d in enumerate(env.datas):
-        fut = [int(env._clip_frame(np.array([i]), k)[0]) for k in range(1, spec.ref_frames + 1)]
+        # every frame up to the furthest observed one: the page samples its reference at the offsets itself
+        fut = [int(env._clip_frame(np.array([i]), k)[0]) for k in range(1, max(spec.ref_offsets) + 1)]
         states.append({
             "qpos": d.qpos.tolist(), "qvel": d.qvel.tolist(),
-            "ref_qpos": refs.qpos[fut].tolist(),  # reactor qpos (free joint + hinges) at t+1..t+K
+            "ref_qpos": refs.qpos[fut].tolist(),  # reactor qpos (free joint + hinges) at t+1..t+max(ref_offsets)
             "actor_real": env.real_hist[i][:, env.key].tolist(),  # T x key x 3, Z-up, oldest first
             "actor_plan": refs.actor[[int(env._clip_frame(np.array([i]), o)[0]) for o in range(-spec.actor_window + 1, 1)]][:, env.key].tolist(),
             "obs": obs[i].tolist(), "actions": actions[i].tolist(),
-            "ctrl": trained.actions_to_ctrl(actions[i], trained.pd_base(*refs.qpos[fut[:2]][:, env.act_qpos])).tolist(),
+            "ctrl": spec.actions_to_ctrl(actions[i], spec.pd_base(*refs.qpos[fut[:2]][:, env.act_qpos])).tolist(),
         })
     fixture = {
         "about": "scripts/make-policy-fixture.py: TrackingEnv states (mj_forward-ed), their observation and policy.onnx's "
@@ -77,7 +76,7 @@ def main() -> None:
         "policy_sha256": hashlib.sha256(Path(args.policy).read_bytes()).hexdigest(),
         "model_sha256": hashlib.sha256(Path(spec.xml_path).read_bytes()).hexdigest(),
         "root_qpos": int(model.jnt_qposadr[model.joint("root").id]),
-        "lead_max": trained.lead_max,
+        "lead_max": spec.lead_max,
         "states": states,
     }
     Path(args.out).write_text(json.dumps(fixture) + "\n")

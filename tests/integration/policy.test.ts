@@ -111,6 +111,27 @@ describe('policy observation and actions = training', () => {
       .toThrow(new RegExp(`ctrl_range of ${sidecarJson.action.actuators[5]}`));
   });
 
+  test('the reference is observed at the sidecar\'s offsets, the last frame held past its end', () => {
+    // a reference walking +0.1 m along MuJoCo x per frame, frame 0 at the next control step (t+1)
+    const st = fx.states[0], q0: number[] = st.ref_qpos[0];
+    const walk = Array.from({ length: 12 }, (_, f) => q0.map((v, i) => (i === fx.root_qpos ? v + 0.1 * f : v)));
+    const sparse = { ...spec, refOffsets: [2, 5, 30] };
+    sim.attachPolicy(sparse);
+    try {
+      load({ ...st, ref_qpos: walk });
+      sim.beginStep();
+      const ref = sim.policyInputs()!.refFuture, J3 = spec.nJoints * 3;
+      expect(ref.length).toBe(3 * J3);
+      expect(ref[J3] - ref[0]).toBeCloseTo(0.3, 6); // pelvis x at t+5 minus at t+2
+      expect(ref[2 * J3] - ref[0]).toBeCloseTo(0.1 * (11 - 1), 6); // t+30: the last frame (t+12)
+    } finally {
+      sim.attachPolicy(spec);
+    }
+    const bad = structuredClone(sidecarJson);
+    bad.observation.ref_offsets = [3, 2, 1];
+    expect(() => parsePolicySpec(bad, 'p.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(/ref_offsets \[3,2,1\]/);
+  });
+
   test('garbage instead of policy.onnx is a PolicyError', async () => {
     await expect(Policy.load(new Uint8Array([1, 2, 3, 4]), 'models/policy.onnx', spec)).rejects.toThrow(PolicyError);
   });

@@ -22,10 +22,12 @@ from humanx.cli import MODELS_DIR, main
 from humanx.data.clip import ACTOR, Clip, save_clips
 from humanx.data.procedural import generate_clip
 from humanx.policy.evaluate import (
-    METHODS, OURS, PD, PHC, TEACHER, PolicyBudget, PolicyError, clip_metrics, disable_actor_collisions, evaluate_policies,
+    METHODS, OURS, PD, PHC, TEACHER, PolicyBudget, PolicyError, clip_metrics, evaluate_policies,
     markdown_table,
 )
+from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.ppo import PPOConfig, smoke
+from humanx.policy.reference import build_reference_set, synthetic_clips
 from humanx.policy.spec import load_spec
 
 XML = MODELS_DIR / "humanoid.xml"
@@ -154,22 +156,20 @@ def test_iv_is_zero_with_the_actor_far_away_and_positive_where_they_overlap(clip
     assert res["rows"][0]["metrics"]["IV_litres"] > 1.0  # litres: two bodies in one place
 
 
-def test_disabling_actor_collisions_removes_every_reactor_actor_contact():
-    model = mujoco.MjModel.from_xml_path(str(XML))
+@pytest.mark.parametrize("collide", [True, False])
+def test_the_env_switch_for_actor_collisions_keeps_or_removes_every_reactor_actor_contact(collide):
+    spec = load_spec(XML)
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(str(XML)), spec, synthetic_clips(1, 30, seed=0))
+    model = TrackingEnv(spec, refs, EnvConfig(num_envs=1, actor_collisions=collide)).model
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     mocap_bodies = np.flatnonzero(model.body_mocapid >= 0)
     for b in mocap_bodies:  # each actor body onto the reactor body of the same name
         data.mocap_pos[model.body_mocapid[b]] = data.xpos[model.body(model.body(b).name.removeprefix("actor_")).id]
-
-    def actor_contacts() -> int:
-        mujoco.mj_forward(model, data)
-        bodies = model.geom_bodyid[data.contact.geom[: data.ncon]] if data.ncon else np.zeros((0, 2), int)
-        return int(np.isin(bodies, mocap_bodies).any(1).sum())
-
-    assert actor_contacts() > 0
-    assert disable_actor_collisions(model) > 0
-    assert actor_contacts() == 0
+    mujoco.mj_forward(model, data)
+    bodies = model.geom_bodyid[data.contact.geom[: data.ncon]] if data.ncon else np.zeros((0, 2), int)
+    contacts = int(np.isin(bodies, mocap_bodies).any(1).sum())
+    assert (contacts > 0) == collide
 
 
 def test_malformed_policy_is_an_error_and_the_cli_writes_the_doc_section(archive, tmp_path, capsys):

@@ -10,7 +10,7 @@ import pytest
 from humanx.cli import MODELS_DIR
 from humanx.data.procedural import generate_clip
 from humanx.policy.env import EnvConfig, TrackingEnv
-from humanx.policy.evaluate import clip_metrics, disable_actor_collisions
+from humanx.policy.evaluate import clip_metrics
 from humanx.policy.lookahead import LookaheadConfig, LookaheadTeacher
 from humanx.policy.reference import build_reference_set, synthetic_clips
 from humanx.policy.spec import load_spec
@@ -21,8 +21,8 @@ SPEC = load_spec(MODELS_DIR / "humanoid.xml")
 
 def make_env(clips, n=2):
     refs = build_reference_set(mujoco.MjModel.from_xml_path(SPEC.xml_path), SPEC, clips)
-    env = TrackingEnv(SPEC, refs, EnvConfig(num_envs=n, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
-    disable_actor_collisions(env.model)
+    env = TrackingEnv(SPEC, refs, EnvConfig(num_envs=n, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False,
+                                          actor_collisions=False))
     env.start_at(np.arange(n) % refs.clips)
     return env
 

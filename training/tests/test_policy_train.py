@@ -11,13 +11,18 @@ from __future__ import annotations
 import csv
 import json
 
+import mujoco
+import numpy as np
+import pytest
 import torch
+from tensordict import TensorDict
 
 from humanx.cli import main
-from humanx.data.clip import save_clips
-from humanx.policy.env import EnvConfig
-from humanx.policy.reference import synthetic_clips
-from humanx.policy.train import CONFIGS, Curriculum, Schedule
+from humanx.data.clip import DataError, save_clips
+from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.ppo import Trainer
+from humanx.policy.reference import build_reference_set, synthetic_clips
+from humanx.policy.train import CONFIGS, Curriculum, PolicyTrainConfig, Schedule, init_networks
 
 
 def test_assist_drops_on_success_and_meets_the_deadline():
@@ -198,3 +203,29 @@ def test_a_run_can_start_from_another_runs_networks_and_label_with_the_look_ahea
     capsys.readouterr()
     assert main(["train-policy", "--config", str(tmp_path / "third.json"), "--no-progress"]) != 0
     assert "nope.pt: no checkpoint to start from" in capsys.readouterr().err
+
+
+def test_a_run_that_observes_the_reference_further_ahead_starts_acting_as_its_init(tmp_path):
+    cfg = tiny_distillation_config(tmp_path, "first")
+    (tmp_path / "first.json").write_text(json.dumps(cfg))
+    assert main(["train-policy", "--config", str(tmp_path / "first.json"), "--no-progress"]) == 0
+    narrow, wide = PolicyTrainConfig(**cfg), PolicyTrainConfig(**{**cfg, "ref_offsets": [1, 2, 3, 9]})
+    specs = narrow.policy_spec(), wide.policy_spec()
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(specs[0].xml_path), specs[0],
+                               synthetic_clips(2, 60, seed=1, motion=1.0))
+    acts, obs = [], []
+    for spec in specs:  # the same states (same seed), observed with and without t+9
+        env = TrackingEnv(spec, refs, EnvConfig(num_envs=2, seed=3))
+        trainer = Trainer(env, narrow.ppo_config())
+        init_networks(trainer, tmp_path / "first" / "checkpoint.pt", spec)
+        obs.append(env.observe())
+        with torch.no_grad():
+            acts.append(trainer.runner.get_inference_policy()(TensorDict({"policy": torch.from_numpy(obs[-1])}, batch_size=[2])))
+    assert obs[1].shape[1] == obs[0].shape[1] + 66  # one more frame of 22 joints
+    ref = obs[1][:, specs[1].slices["ref_pos"]].reshape(2, 4, 22, 3)
+    assert np.abs(ref[:, 3] - ref[:, 2]).max() > 0.01  # t+9 is not t+3 again
+    assert torch.allclose(acts[0], acts[1], atol=1e-6)
+
+    with pytest.raises(DataError, match="networks do not fit"):  # a checkpoint with other hidden sizes
+        other = Trainer(TrackingEnv(specs[0], refs, EnvConfig(num_envs=2)), PolicyTrainConfig(**{**cfg, "ppo": {**cfg["ppo"], "hidden": [8]}}).ppo_config())
+        init_networks(other, tmp_path / "first" / "checkpoint.pt", specs[0])

@@ -27,7 +27,8 @@ export interface PolicySpec {
   obsSize: number;
   /** joints of the reactor's own state, the skeleton's joints in order */
   nJoints: number;
-  refFrames: number;
+  /** control steps ahead at which the reference is observed (t+k), increasing */
+  refOffsets: number[];
   actorWindow: number;
   /** skeleton joint index of each key joint of ŷ / y_real */
   keyJoints: Int32Array;
@@ -83,7 +84,8 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
     file,
     obsSize: o.size,
     nJoints: skeleton.nJoints,
-    refFrames: o.ref_frames,
+    // a sidecar from before ref_offsets (2026-12-21) has ref_frames K: t+1..t+K
+    refOffsets: Array.isArray(o.ref_offsets) ? o.ref_offsets : Array.from({ length: o.ref_frames }, (_, i) => i + 1),
     actorWindow: o.actor_window,
     keyJoints: Int32Array.from(key),
     actionScale: a.scale,
@@ -94,7 +96,10 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
     fallHeight: j.fall_head_fraction * j.height,
     training: j.training ?? {},
   };
-  const J = spec.nJoints, K = spec.refFrames, T = spec.actorWindow, nk = key.length;
+  const off = spec.refOffsets;
+  if (!off.length || off.some((k, i) => !Number.isInteger(k) || k < 1 || (i > 0 && k <= off[i - 1])))
+    fail(`ref_offsets ${JSON.stringify(off)}: need increasing control steps >= 1`);
+  const J = spec.nJoints, K = off.length, T = spec.actorWindow, nk = key.length;
   const expect = 1 + 3 * (J - 1) + 6 * J + 3 * J + 3 * J + 3 * K * J + 2 * 3 * T * nk;
   if (spec.obsSize !== expect || layout[layout.length - 1].stop !== expect)
     fail(`observation size ${spec.obsSize} does not fit ${J} joints, ${K} reference frames, ${T} × ${nk} actor joints (${expect})`);
@@ -114,7 +119,7 @@ export interface PolicyInputs {
   vel: Float64Array;
   /** J × 3 angular velocity */
   angvel: Float64Array;
-  /** K × J × 3 reference joints at t+1..t+K */
+  /** K × J × 3 reference joints at t+k, k in spec.refOffsets */
   refFuture: Float64Array;
   /** T × nKey × 3 planned actor ŷ at t-T+1..t, oldest first */
   actorPlan: Float64Array;
@@ -126,7 +131,7 @@ export function createPolicyInputs(spec: PolicySpec): PolicyInputs {
   const J = spec.nJoints, nk = spec.keyJoints.length;
   return {
     pos: new Float64Array(3 * J), rot: new Float64Array(9 * J), vel: new Float64Array(3 * J), angvel: new Float64Array(3 * J),
-    refFuture: new Float64Array(spec.refFrames * J * 3),
+    refFuture: new Float64Array(spec.refOffsets.length * J * 3),
     actorPlan: new Float64Array(spec.actorWindow * nk * 3),
     actorReal: new Float64Array(spec.actorWindow * nk * 3),
   };

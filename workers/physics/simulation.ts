@@ -425,7 +425,7 @@ export class Simulation {
   }
 
   /**
-   * Own state from MuJoCo (as obs.py's env gathers it), reference joints t+1..t+K through the
+   * Own state from MuJoCo (as obs.py's env gathers it), reference joints at t+k (k in refOffsets) through the
    * scratch data's kinematics (as reference.py computes them), and the actor's history.
    */
   private updatePolicyInputs(): void {
@@ -447,7 +447,7 @@ export class Simulation {
       x.vel[3 * j + 2] = cvel[6 * b + 5] + (wx * ry - wy * rx);
     }
     const fk = P.fk, f = P.frame, q = this.rootQpos;
-    for (let k = 1; k <= sp.refFrames; k++) {
+    sp.refOffsets.forEach((k, n) => {
       if (!this.sampleReference(this.simTime + k * this.controlDt, f, true)) {
         // idle: standing in the default pose at the anchor
         this.writeStandingQpos(fk.qpos, this.idleAnchor[0], this.idleAnchor[1], this.idleAnchor[2]);
@@ -457,9 +457,9 @@ export class Simulation {
         for (let i = 0; i < this.nH; i++) fk.qpos[this.hingeQpos[i]] = f[7 + i];
       }
       this.mj.mj_kinematics(this.model, fk);
-      const fx = fk.xpos, o = (k - 1) * J * 3;
+      const fx = fk.xpos, o = n * J * 3;
       for (let j = 0; j < J; j++) for (let i = 0; i < 3; i++) x.refFuture[o + 3 * j + i] = fx[3 * this.reactorBody[j] + i];
-    }
+    });
     // y_real and ŷ: the captured and the planned actor's key joints now, appended to their
     // windows (the first step fills them). Where no plan covers the present, ŷ = y_real (w = 0).
     const key = sp.keyJoints, nk = key.length, T = sp.actorWindow, row = 3 * nk, last = (T - 1) * row;

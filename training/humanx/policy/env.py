@@ -50,7 +50,18 @@ class EnvConfig:
     # False (evaluation): a done env is not reset; it holds its clip's last frame (or lies where it fell), and the
     # caller reads the outcome. Training keeps True.
     auto_reset: bool = True
+    # False: the actor's mocap geoms collide with nothing, as in the paper's evaluation (where IV would otherwise
+    # be about 0 by construction). Training with them on teaches recoveries from shoves that evaluation never gives.
+    actor_collisions: bool = True
     seed: int = 0
+
+
+def disable_actor_collisions(model: mujoco.MjModel) -> int:
+    """Make the actor's kinematic (mocap) geoms collide with nothing; returns how many geoms that is."""
+    actor = model.body_mocapid[model.geom_bodyid] >= 0
+    model.geom_contype[actor] = 0
+    model.geom_conaffinity[actor] = 0
+    return int(actor.sum())
 
 
 class TrackingEnv:
@@ -66,6 +77,8 @@ class TrackingEnv:
         self.spec, self.refs, self.cfg = spec, refs, cfg
         self.amp_reward = amp_reward
         self.model = model if model is not None else mujoco.MjModel.from_xml_path(spec.xml_path)
+        if model is None and not cfg.actor_collisions:
+            disable_actor_collisions(self.model)
         skeleton = json.loads(Path(spec.skeleton_path).read_text())
         self.placer = ActorPlacer(self.model, skeleton)
         self.datas = [mujoco.MjData(self.model) for _ in range(cfg.num_envs)]
@@ -200,8 +213,8 @@ class TrackingEnv:
         env = np.arange(self.cfg.num_envs)
         pos = np.stack([d.xpos[self.pelvis] for d in self.datas])
         rot = np.stack([d.xmat[self.pelvis].reshape(3, 3) for d in self.datas])
-        k, a = self.spec.ref_frames, self.spec.actor_window
-        fut = np.stack([self._clip_frame(env, o) for o in range(1, k + 1)], 1)
+        a = self.spec.actor_window
+        fut = np.stack([self._clip_frame(env, o) for o in self.spec.ref_offsets], 1)
         past = np.stack([self._clip_frame(env, o) for o in range(-a + 1, 1)], 1)
         plan = self.refs.actor[past][:, :, self.key]
         real = self.real_hist[:, :, self.key]

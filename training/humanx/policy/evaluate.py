@@ -93,7 +93,7 @@ MakeAct = Callable[[TrackingEnv], Act]  # per batch of envs: the teacher reads t
 
 
 def policy_spec(xml: Path, onnx_path: Path) -> PolicySpec:
-    """The interface the policy was exported with: action scale, reference frames and actor window from its
+    """The interface the policy was exported with: action scale, reference offsets and actor window from its
     policy.json sidecar where there is one (else this build's defaults); the body from `xml`."""
     sidecar = onnx_path.with_suffix(".json")
     if not sidecar.is_file():
@@ -101,9 +101,11 @@ def policy_spec(xml: Path, onnx_path: Path) -> PolicySpec:
     try:
         d = json.loads(sidecar.read_text())
         obs, act = d["observation"], d["action"]
-        # a sidecar from before the lead (2026-12-18) has no lead_max: its base is the reference itself
+        # a sidecar from before the lead (2026-12-18) has no lead_max: its base is the reference itself; one from
+        # before ref_offsets (2026-12-21) has ref_frames K: it observes t+1..t+K
+        offsets = obs["ref_offsets"] if "ref_offsets" in obs else range(1, int(obs["ref_frames"]) + 1)
         spec = load_spec(xml, action_scale=float(act["scale"]), lead_max=float(act.get("lead_max", 0.0)),
-                         ref_frames=int(obs["ref_frames"]), actor_window=int(obs["actor_window"]))
+                         ref_offsets=tuple(offsets), actor_window=int(obs["actor_window"]))
         size, actuators = int(obs["size"]), list(act["actuators"])
         kp, ctrl_range = np.asarray(act["kp"], float), np.asarray(act["ctrl_range"], float)
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
@@ -174,14 +176,6 @@ def teacher_actions(name: str) -> MakeAct:
     return make
 
 
-def disable_actor_collisions(model: mujoco.MjModel) -> int:
-    """Make the actor's kinematic (mocap) geoms collide with nothing; returns how many geoms that is."""
-    actor = model.body_mocapid[model.geom_bodyid] >= 0
-    model.geom_contype[actor] = 0
-    model.geom_conaffinity[actor] = 0
-    return int(actor.sum())
-
-
 # --- rollouts ------------------------------------------------------------------------------
 
 
@@ -196,9 +190,7 @@ def rollout(spec: PolicySpec, refs: ReferenceSet, make_act: MakeAct, assist: flo
     for b in range(0, refs.clips, envs):
         batch = order[b : b + envs]
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=len(batch), assist=assist, actor_noise=0.0, mismatch_prob=0.0,
-                                                auto_reset=False))
-        if not actor_collisions:
-            disable_actor_collisions(env.model)
+                                                auto_reset=False, actor_collisions=actor_collisions))
         env.start_at(batch)
         act = make_act(env)
         length = int(refs.lengths[batch].max())

@@ -34,7 +34,7 @@ ACTION_SCALE = 0.5  # rad per unit action (a residual on the reference's targets
 # torque kp (q_ref - q) + kd (q-dot_ref - q-dot). The teacher had it as a feed-forward torque the student could not
 # see (student MSE to the teacher 50x higher, 43.7 % of the test clips); in the base it is the same for both.
 LEAD_MAX = 0.5
-REF_FRAMES = 3  # future reactor reference frames x̂ observed (t+1 .. t+K)
+REF_OFFSETS = (1, 2, 3)  # control steps ahead at which the reactor reference x̂ is observed (t+k for each k)
 ACTOR_WINDOW = 4  # recent frames of ŷ and y_real observed; also T of Eq. 11
 FALL_HEAD_FRAC = 0.6  # fallen: head below this fraction of body height (training ends the episode, the page stands it up)
 
@@ -56,7 +56,7 @@ class PolicySpec:
     default_target: np.ndarray  # (nu,) standing pose, from skeleton.json
     action_scale: float
     lead_max: float  # rad, cap of the PD target's lead on the reference (0: the base is the reference itself)
-    ref_frames: int
+    ref_offsets: tuple[int, ...]
     actor_window: int
     actor_key_joints: tuple[str, ...]  # joints of ŷ / y_real observed (the interaction-field set)
     obs_layout: tuple[tuple[str, tuple[int, ...]], ...]  # (name, shape) in order
@@ -85,14 +85,14 @@ class PolicySpec:
         return np.clip(ctrl, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
 
 
-def _layout(n_joints: int, ref_frames: int, actor_window: int, n_key: int) -> tuple:
+def _layout(n_joints: int, ref_offsets: tuple[int, ...], actor_window: int, n_key: int) -> tuple:
     return (
         ("root_height", (1,)),  # pelvis height above the floor, m
         ("body_pos", (n_joints - 1, 3)),  # joints 1.. relative to the pelvis, local
         ("body_rot", (n_joints, 6)),  # local rotation of each joint's body: first two matrix columns (Zhou et al. 6D)
         ("body_vel", (n_joints, 3)),  # linear velocity of each body origin, local, m/s
         ("body_angvel", (n_joints, 3)),  # angular velocity, local, rad/s
-        ("ref_pos", (ref_frames, n_joints, 3)),  # x̂ joints at t+1..t+K relative to the pelvis, local
+        ("ref_pos", (len(ref_offsets), n_joints, 3)),  # x̂ joints at t+k, k in ref_offsets, relative to the pelvis, local
         ("actor_plan", (actor_window, n_key, 3)),  # ŷ key joints at t-T+1..t relative to the pelvis, local
         ("actor_real", (actor_window, n_key, 3)),  # y_real key joints at the same frames, local
     )
@@ -103,7 +103,7 @@ def load_spec(
     skeleton_path: Path | None = None,
     action_scale: float = ACTION_SCALE,
     lead_max: float = LEAD_MAX,
-    ref_frames: int = REF_FRAMES,
+    ref_offsets: tuple[int, ...] = REF_OFFSETS,
     actor_window: int = ACTOR_WINDOW,
 ) -> PolicySpec:
     xml_path = Path(xml_path)
@@ -139,7 +139,10 @@ def load_spec(
 
     joint_names = tuple(j["name"] for j in skel["joints"])
     key = tuple(skel["key_joints"]["interaction_field"])
-    layout = _layout(len(joint_names), ref_frames, actor_window, len(key))
+    ref_offsets = tuple(int(k) for k in ref_offsets)
+    if not ref_offsets or any(k < 1 for k in ref_offsets) or list(ref_offsets) != sorted(set(ref_offsets)):
+        raise ValueError(f"ref_offsets {list(ref_offsets)}: need increasing control steps >= 1")
+    layout = _layout(len(joint_names), ref_offsets, actor_window, len(key))
     slices, start = {}, 0
     for name, shape in layout:
         n = int(np.prod(shape))
@@ -161,7 +164,7 @@ def load_spec(
         default_target=np.array(default),
         action_scale=float(action_scale),
         lead_max=float(lead_max),
-        ref_frames=ref_frames,
+        ref_offsets=ref_offsets,
         actor_window=actor_window,
         actor_key_joints=key,
         obs_layout=layout,
@@ -198,13 +201,13 @@ def spec_to_json(spec: PolicySpec) -> dict:
             "size": spec.obs_dim,
             "joints": list(spec.joint_names),
             "actor_key_joints": list(spec.actor_key_joints),
-            "ref_frames": spec.ref_frames,
+            "ref_offsets": list(spec.ref_offsets),
             "actor_window": spec.actor_window,
             "normalisation": "inside policy.onnx: feed raw observations",
             "heading": "yaw of the pelvis body's x axis; local = rotate by -yaw about z, origin at the pelvis",
             "rotation_6d": "columns 0 then 1 of each body's rotation matrix in the heading frame (x0 y0 z0 x1 y1 z1)",
             "velocities": "cvel (world) moved from the pelvis subtree_com to each body origin, then into the heading frame",
-            "frames": "ref_pos: x̂ at t+1..t+K; actor_plan/actor_real: ŷ/y_real at t-T+1..t, oldest first",
+            "frames": "ref_pos: x̂ at t+k for each k of ref_offsets (control steps); actor_plan/actor_real: ŷ/y_real at t-T+1..t, oldest first",
             "layout": [
                 {"name": n, "shape": list(s), "start": spec.slices[n].start, "stop": spec.slices[n].stop}
                 for n, s in spec.obs_layout

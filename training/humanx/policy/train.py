@@ -48,7 +48,7 @@ from .env import EnvConfig, TrackingEnv
 from .export import export_policy
 from .ppo import PPOConfig, Trainer
 from .reference import ReferenceSet, build_reference_set, synthetic_clips
-from .spec import PolicySpec, load_spec
+from .spec import REF_OFFSETS, PolicySpec, load_spec
 from .streams import StreamError, stream_pieces
 
 CONFIGS = Path(__file__).parent / "configs"
@@ -102,6 +102,9 @@ class PolicyTrainConfig:
     # A checkpoint.pt whose actor and critic (observation normalisers included) a new run starts from, e.g. a student
     # of the balance teacher that DAgger rounds with the look-ahead teacher go on from ("": fresh networks).
     init: str = ""
+    # Control steps ahead at which the policy observes the reactor's reference (spec.REF_OFFSETS if empty). An init
+    # checkpoint that observed fewer starts with zero weights on the new ones, so it acts as before.
+    ref_offsets: list = field(default_factory=list)
     critic_warmup: int = 0  # first PPO iterations that train the critic only (the actor frozen)
     ppo: dict = field(default_factory=dict)  # PPOConfig fields
     env: dict = field(default_factory=dict)  # EnvConfig fields other than CURRICULUM_OWNED
@@ -112,6 +115,10 @@ class PolicyTrainConfig:
 
     def env_config(self) -> EnvConfig:
         return EnvConfig(**self.env, num_envs=self.num_envs, seed=self.seed)
+
+    def policy_spec(self) -> PolicySpec:
+        xml = Path(self.models or MODELS_DIR) / "humanoid.xml"
+        return load_spec(xml, ref_offsets=tuple(self.ref_offsets)) if self.ref_offsets else load_spec(xml)
 
     def curriculum_config(self) -> Curriculum:
         return Curriculum(**self.curriculum)
@@ -131,6 +138,8 @@ class PolicyTrainConfig:
             if owned:
                 raise ValueError(f"env settings {sorted(owned)} are set by the run/curriculum, not the env block")
             cfg.ppo_config(), cfg.env_config(), cfg.curriculum_config(), cfg.distill_config()  # reject unknown nested keys now
+            if cfg.ref_offsets:
+                cfg.policy_spec()  # reject bad offsets now
             return cfg
         except (OSError, json.JSONDecodeError, TypeError, ValueError) as e:
             raise DataError(f"{path}: not a policy training config ({e})") from None
@@ -247,6 +256,53 @@ def load_checkpoint(path: Path, trainer: Trainer, schedule: Schedule) -> None:
     torch.set_rng_state(infos["rng"]["torch"])
 
 
+def init_networks(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
+    """Actor and critic (normalisers included) from another run's checkpoint. Where that run observed the reference at
+    fewer offsets, each new offset's inputs get zero weights (the networks act as before) and the normaliser
+    statistics of the nearest old offset."""
+    if not path.is_file():
+        raise DataError(f"{path}: no checkpoint to start from (init)")
+    ckpt = torch.load(path, weights_only=False, map_location=trainer.cfg.device)
+    old = ckpt["infos"]["config"].get("ref_offsets") or REF_OFFSETS  # runs from before ref_offsets observed t+1..t+3
+    if tuple(old) != spec.ref_offsets:
+        try:
+            old_spec = load_spec(Path(spec.xml_path), ref_offsets=tuple(old))
+            source, known = _input_map(old_spec, spec)
+        except ValueError as e:
+            raise DataError(f"{path}: cannot start from it ({e})") from None
+        for part in ("actor_state_dict", "critic_state_dict"):
+            sd = ckpt[part]
+            for k in ("obs_normalizer._mean", "obs_normalizer._var", "obs_normalizer._std"):
+                sd[k] = sd[k][:, source]
+            w = sd["mlp.0.weight"][:, source]
+            w[:, ~known] = 0.0
+            sd["mlp.0.weight"] = w
+    try:
+        trainer.runner.alg.load(ckpt, {"actor": True, "critic": True}, strict=True)
+    except RuntimeError as e:  # another network size or observation layout
+        raise DataError(f"{path}: its networks do not fit this run ({str(e).splitlines()[0]})") from None
+
+
+def _input_map(old: PolicySpec, new: PolicySpec) -> tuple[torch.Tensor, torch.Tensor]:
+    """For every input of `new`: the index of the same (or, for a new reference offset, the nearest) input of `old`,
+    and whether it is the same one."""
+    if [n for n, _ in old.obs_layout] != [n for n, _ in new.obs_layout] or old.actor_window != new.actor_window:
+        raise ValueError("observation layouts differ beyond the reference offsets")
+    source, known = [], []
+    for name, shape in new.obs_layout:
+        s_old, s_new = old.slices[name], new.slices[name]
+        if name != "ref_pos":
+            source.append(torch.arange(s_old.start, s_old.stop))
+            known.append(torch.ones(s_new.stop - s_new.start, dtype=torch.bool))
+            continue
+        frame = (s_new.stop - s_new.start) // len(new.ref_offsets)
+        for k in new.ref_offsets:
+            i = int(np.argmin([abs(k - o) for o in old.ref_offsets]))
+            source.append(s_old.start + i * frame + torch.arange(frame))
+            known.append(torch.full((frame,), old.ref_offsets[i] == k))
+    return torch.cat(source), torch.cat(known)
+
+
 # --- the run ----------------------------------------------------------------------
 
 LOG_FIELDS = ["iteration", "samples", "reward", "r_g", "r_amp", "r_energy", "r_default", "r_root", "w", "terminated",
@@ -272,7 +328,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         raise DataError(f"{ckpt}: no checkpoint to resume from")
     torch.set_num_threads(cfg.threads)
 
-    spec = load_spec(Path(cfg.models or MODELS_DIR) / "humanoid.xml")
+    spec = cfg.policy_spec()
     env_cfg = cfg.env_config()
     schedule = Schedule(cfg.curriculum_config(), cfg.iterations)
     schedule.apply(env_cfg)
@@ -285,9 +341,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         load_checkpoint(ckpt, trainer, schedule)
         schedule.apply(env_cfg)
     elif cfg.init:
-        if not Path(cfg.init).is_file():
-            raise DataError(f"{cfg.init}: no checkpoint to start from (init)")
-        trainer.runner.load(cfg.init, load_cfg={"actor": True, "critic": True}, map_location=trainer.cfg.device)
+        init_networks(trainer, Path(cfg.init), spec)
     (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2) + "\n")
 
     def maybe_add_extra(it: int) -> None:
@@ -372,7 +426,7 @@ def export_run(run: Path, out: Path) -> tuple[Path, Path]:
     if not ckpt.exists():
         raise DataError(f"{ckpt}: no checkpoint")
     cfg = PolicyTrainConfig.load(run / "config.json")
-    spec = load_spec(Path(cfg.models or MODELS_DIR) / "humanoid.xml")
+    spec = cfg.policy_spec()
     clips = load_reference_clips(cfg)[:1]  # the networks' shapes need an env; its clips do not matter
     refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, clips)
     trainer = Trainer(TrackingEnv(spec, refs, EnvConfig(num_envs=1)), cfg.ppo_config())
