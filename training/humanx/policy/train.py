@@ -266,9 +266,8 @@ def init_networks(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
     old = ckpt["infos"]["config"].get("ref_offsets") or REF_OFFSETS  # runs from before ref_offsets observed t+1..t+3
     if tuple(old) != spec.ref_offsets:
         try:
-            old_spec = load_spec(Path(spec.xml_path), ref_offsets=tuple(old))
-            source, known = _input_map(old_spec, spec)
-        except ValueError as e:
+            source, known = _input_map(load_spec(Path(spec.xml_path), ref_offsets=tuple(old)), spec)
+        except ValueError as e:  # the checkpoint's offsets are not valid
             raise DataError(f"{path}: cannot start from it ({e})") from None
         for part in ("actor_state_dict", "critic_state_dict"):
             sd = ckpt[part]
@@ -285,11 +284,9 @@ def init_networks(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
 
 def _input_map(old: PolicySpec, new: PolicySpec) -> tuple[torch.Tensor, torch.Tensor]:
     """For every input of `new`: the index of the same (or, for a new reference offset, the nearest) input of `old`,
-    and whether it is the same one."""
-    if [n for n, _ in old.obs_layout] != [n for n, _ in new.obs_layout] or old.actor_window != new.actor_window:
-        raise ValueError("observation layouts differ beyond the reference offsets")
+    and whether it is the same one. Both come from load_spec, so only ref_pos can differ."""
     source, known = [], []
-    for name, shape in new.obs_layout:
+    for name, _ in new.obs_layout:
         s_old, s_new = old.slices[name], new.slices[name]
         if name != "ref_pos":
             source.append(torch.arange(s_old.start, s_old.stop))
