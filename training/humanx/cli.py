@@ -452,7 +452,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--iterations", type=int, help="total PPO iterations (overrides; with --resume: run on to this)")
     tp.add_argument("--max-clips", type=int, help="use the first N clips (overrides; 0 = all)")
     tp.add_argument("--num-envs", type=int, help="parallel environments (overrides)")
-    tp.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    tp.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt (or mid-distillation, OUT/distill-state.pt)")
     tp.add_argument("--curves", help="also write the curves PNG here (e.g. under docs/)")
     tp.add_argument("--no-progress", action="store_true", help="no progress bar")
     tp.set_defaults(func=cmd_train_policy)

@@ -9,17 +9,27 @@ falls to 0 over `beta_rounds`), every visited state is labelled with the
 teacher's action, and the student is fitted (MSE) to everything gathered so far
 (a bounded buffer, oldest dropped). The student is the rsl-rl actor itself, so
 PPO continues from it and export.py exports it unchanged.
+
+Labelling is the cost (the look-ahead teacher's roll-outs: ~34x the balance
+teacher's), so `workers` processes can each run a share of the envs with their
+own teacher; the fit stays in this process. After every round the student,
+its optimiser and the buffer are written to `state_path`, from which an
+interrupted distillation continues (its envs start new episodes).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import multiprocessing as mp
+import os
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 import torch
 from tensordict import TensorDict
 from tqdm import tqdm
 
+from ..data.clip import DataError
 from .env import TrackingEnv
 from .lookahead import LookaheadConfig, LookaheadTeacher
 from .ppo import Trainer
@@ -38,61 +48,157 @@ class DistillConfig:
     action_noise: float = 0.05  # std added to the executed action (more varied states to label)
     teacher: dict | None = None  # TeacherGains fields
     lookahead: dict | None = None  # LookaheadConfig fields: label with the look-ahead teacher (lookahead.py) instead
+    workers: int = 0  # processes that run and label the envs, num_envs / workers each (0: this process does)
 
 
-def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bool = True) -> list[dict]:
-    """Fit trainer's actor to the teacher on env (assist should be 0); returns one log row per round."""
-    gains = TeacherGains(**(cfg.teacher or {}))
-    if cfg.lookahead is None:
-        teacher = BalanceTeacher(env, gains)
-    else:
-        teacher = LookaheadTeacher(env, gains, LookaheadConfig(**cfg.lookahead))
-    actor = trainer.runner.alg.actor
-    params = [p for n, p in actor.named_parameters() if "distribution" not in n]  # the mean network, not the std
-    opt = torch.optim.Adam(params, lr=cfg.learning_rate)
-    rng = np.random.default_rng(trainer.cfg.seed)
-    n = env.cfg.num_envs
-    # A ring buffer, allocated once: re-concatenating the buffer each round copied ~1 GB per round at 400k.
-    size = min(cfg.buffer, cfg.rounds * cfg.steps_per_round * n)
-    obs_buf = np.zeros((size, env.spec.obs_dim), np.float32)
-    act_buf = np.zeros((size, env.model.nu), np.float32)
-    filled = head = 0
-    log = []
-    for r in tqdm(range(cfg.rounds), desc="distill", disable=not progress):
-        beta = max(0.0, 1.0 - r / max(cfg.beta_rounds, 1))
+class Labeller:
+    """Runs envs under a mix of teacher and student for one round; returns the states and the teacher's labels."""
+
+    def __init__(self, env: TrackingEnv, cfg: DistillConfig, tau_ref: np.ndarray | None = None) -> None:
+        self.env, self.cfg = env, cfg
+        gains = TeacherGains(**(cfg.teacher or {}))
+        if cfg.lookahead is None:
+            self.teacher = BalanceTeacher(env, gains, tau_ref)
+        else:
+            self.teacher = LookaheadTeacher(env, gains, LookaheadConfig(**cfg.lookahead), tau_ref)
+
+    @property
+    def tau_ref(self) -> np.ndarray | None:
+        t = self.teacher
+        return (t.teacher if isinstance(t, LookaheadTeacher) else t).tau_ref
+
+    def run(self, actor: torch.nn.Module, beta: float, rng: np.random.Generator) -> tuple:
+        env, n = self.env, self.env.cfg.num_envs
         obs, ended, fell = env.observe(), 0, 0
         new_obs, new_act = [], []
-        for _ in range(cfg.steps_per_round):
-            label = teacher.actions()
+        for _ in range(self.cfg.steps_per_round):
+            label = self.teacher.actions()
             with torch.no_grad():
                 student = actor(TensorDict({"policy": torch.from_numpy(obs)}, batch_size=[n])).numpy()
             use_teacher = rng.random(n) < beta
-            act = np.where(use_teacher[:, None], label, student) + rng.normal(0, cfg.action_noise, label.shape)
+            act = np.where(use_teacher[:, None], label, student) + rng.normal(0, self.cfg.action_noise, label.shape)
             new_obs.append(obs), new_act.append(label.astype(np.float32))
             obs, _, term, timeout, _ = env.step(act)
             env.drain_transitions()
             ended, fell = ended + int((term | timeout).sum()), fell + int(term.sum())
-        obs_new = np.concatenate(new_obs)
-        actor.train()
-        actor.update_normalization(TensorDict({"policy": torch.from_numpy(obs_new)}, batch_size=[len(obs_new)]))
-        slots = (head + np.arange(len(obs_new))) % size
-        obs_buf[slots[-size:]] = obs_new[-size:]
-        act_buf[slots[-size:]] = np.concatenate(new_act)[-size:]
-        head, filled = (head + len(obs_new)) % size, min(size, filled + len(obs_new))
-        losses = []
-        for _ in range(cfg.epochs):
-            order = rng.permutation(filled)
-            for b in range(0, len(order), cfg.batch):
-                idx = order[b : b + cfg.batch]
-                x = TensorDict({"policy": torch.from_numpy(obs_buf[idx])}, batch_size=[len(idx)])
-                loss = torch.mean((actor(x) - torch.from_numpy(act_buf[idx])) ** 2)
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                losses.append(float(loss.detach()))
-        row = {"round": r, "beta": beta, "loss": float(np.mean(losses[-20:])), "buffer": filled,
-               "episodes": ended, "fell": fell, "fall_share": fell / max(ended, 1)}
-        log.append(row)
-        if progress:
-            tqdm.write(f"round {r:3d} beta {beta:.2f} loss {row['loss']:.4f} episodes {ended} fell {fell}")
+        return np.concatenate(new_obs), np.concatenate(new_act), ended, fell
+
+
+def _serve(conn, labeller: Labeller, actor: torch.nn.Module) -> None:
+    """A worker process: one round per request (the student's weights, beta, the rng seed), until None."""
+    torch.set_num_threads(1)
+    while (msg := conn.recv()) is not None:
+        weights, beta, seed = msg
+        actor.load_state_dict(weights)
+        conn.send(labeller.run(actor, beta, np.random.default_rng(seed)))
+
+
+class _Pool:
+    """`workers` forked processes, each with its own env of num_envs / workers (the reference set is shared
+    copy-on-write by the fork) and its own teacher."""
+
+    def __init__(self, env: TrackingEnv, cfg: DistillConfig, actor: torch.nn.Module, tau_ref: np.ndarray | None) -> None:
+        n, w = env.cfg.num_envs, cfg.workers
+        if n % w:
+            raise DataError(f"distill.workers {w} does not divide num_envs {n}")
+        ctx = mp.get_context("fork")
+        self.conns, self.procs = [], []
+        for i in range(w):
+            sub = TrackingEnv(env.spec, env.refs, replace(env.cfg, num_envs=n // w, seed=env.cfg.seed * 1000 + i + 1),
+                              model=env.model)
+            parent, child = ctx.Pipe()
+            p = ctx.Process(target=_serve, args=(child, Labeller(sub, cfg, tau_ref), actor), daemon=True)
+            p.start()
+            child.close()
+            self.conns.append(parent), self.procs.append(p)
+
+    def run(self, actor: torch.nn.Module, beta: float, seed: list[int]) -> tuple:
+        weights, parts = actor.state_dict(), []
+        for stage in ("send", "recv"):
+            for i, c in enumerate(self.conns):
+                try:
+                    if stage == "send":
+                        c.send((weights, beta, seed + [i]))
+                    else:
+                        parts.append(c.recv())
+                except (EOFError, BrokenPipeError, ConnectionResetError):
+                    self.procs[i].join(1)
+                    raise DataError(f"distillation worker {i} died (exit code {self.procs[i].exitcode})") from None
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                sum(p[2] for p in parts), sum(p[3] for p in parts))
+
+    def close(self) -> None:
+        for c, p in zip(self.conns, self.procs):
+            try:
+                c.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            p.join(5)
+            if p.is_alive():
+                p.terminate()
+
+
+def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bool = True,
+            state_path: Path | None = None) -> list[dict]:
+    """Fit trainer's actor to the teacher on env (assist should be 0); returns one log row per round. With
+    `state_path`, every round is saved there, and a distillation saved there before continues after its round."""
+    actor = trainer.runner.alg.actor
+    params = [p for n, p in actor.named_parameters() if "distribution" not in n]  # the mean network, not the std
+    opt = torch.optim.Adam(params, lr=cfg.learning_rate)
+    seed = trainer.cfg.seed
+    # A ring buffer, allocated once: re-concatenating the buffer each round copied ~1 GB per round at 400k.
+    size = min(cfg.buffer, cfg.rounds * cfg.steps_per_round * env.cfg.num_envs)
+    obs_buf = np.zeros((size, env.spec.obs_dim), np.float32)
+    act_buf = np.zeros((size, env.model.nu), np.float32)
+    filled = head = 0
+    log: list[dict] = []
+    if state_path is not None and state_path.exists():
+        s = torch.load(state_path, weights_only=False)
+        if s["buffer_shape"] != (size, env.spec.obs_dim, env.model.nu):
+            raise DataError(f"{state_path}: saved for another buffer or observation size; remove it to start over")
+        actor.load_state_dict(s["actor"]), opt.load_state_dict(s["optimizer"])
+        log, head, filled = s["log"], s["head"], s["filled"]
+        obs_buf[:filled], act_buf[:filled] = s["obs"], s["act"]
+    labeller = Labeller(env, cfg)
+    pool = _Pool(env, cfg, actor, labeller.tau_ref) if cfg.workers > 0 else None
+    try:
+        for r in tqdm(range(len(log), cfg.rounds), desc="distill", disable=not progress,
+                      initial=len(log), total=cfg.rounds):
+            beta = max(0.0, 1.0 - r / max(cfg.beta_rounds, 1))
+            if pool is None:
+                obs_new, act_new, ended, fell = labeller.run(actor, beta, np.random.default_rng([seed, r]))
+            else:
+                obs_new, act_new, ended, fell = pool.run(actor, beta, [seed, r])
+            actor.train()
+            actor.update_normalization(TensorDict({"policy": torch.from_numpy(obs_new)}, batch_size=[len(obs_new)]))
+            slots = (head + np.arange(len(obs_new))) % size
+            obs_buf[slots[-size:]] = obs_new[-size:]
+            act_buf[slots[-size:]] = act_new[-size:]
+            head, filled = (head + len(obs_new)) % size, min(size, filled + len(obs_new))
+            losses = []
+            rng = np.random.default_rng([seed, r, 1])
+            for _ in range(cfg.epochs):
+                order = rng.permutation(filled)
+                for b in range(0, len(order), cfg.batch):
+                    idx = order[b : b + cfg.batch]
+                    x = TensorDict({"policy": torch.from_numpy(obs_buf[idx])}, batch_size=[len(idx)])
+                    loss = torch.mean((actor(x) - torch.from_numpy(act_buf[idx])) ** 2)
+                    opt.zero_grad()
+                    loss.backward()
+                    opt.step()
+                    losses.append(float(loss.detach()))
+            row = {"round": r, "beta": beta, "loss": float(np.mean(losses[-20:])), "buffer": filled,
+                   "episodes": ended, "fell": fell, "fall_share": fell / max(ended, 1)}
+            log.append(row)
+            if progress:
+                tqdm.write(f"round {r:3d} beta {beta:.2f} loss {row['loss']:.4f} episodes {ended} fell {fell}")
+            if state_path is not None:
+                tmp = state_path.with_suffix(".tmp")
+                torch.save({"actor": actor.state_dict(), "optimizer": opt.state_dict(), "log": log, "head": head,
+                            "filled": filled, "obs": obs_buf[:filled], "act": act_buf[:filled],
+                            "buffer_shape": (size, env.spec.obs_dim, env.model.nu)}, tmp)
+                os.replace(tmp, state_path)
+    finally:
+        if pool is not None:
+            pool.close()
     return log

@@ -44,9 +44,11 @@ class LookaheadConfig:
 
 
 class LookaheadTeacher:
-    def __init__(self, env: TrackingEnv, gains: TeacherGains | None = None, cfg: LookaheadConfig | None = None) -> None:
+    def __init__(self, env: TrackingEnv, gains: TeacherGains | None = None, cfg: LookaheadConfig | None = None,
+                 tau_ref: np.ndarray | None = None) -> None:
+        """`tau_ref`: as BalanceTeacher's."""
         self.env, self.cfg = env, cfg or LookaheadConfig()
-        self.teacher = BalanceTeacher(env, gains)
+        self.teacher = BalanceTeacher(env, gains, tau_ref)
         k = len(self.cfg.candidates)
         # The roll-outs run on the env's own model (its collision settings) in an env of k MjData.
         self.scratch = TrackingEnv(env.spec, env.refs, EnvConfig(num_envs=k, assist=0.0, actor_noise=0.0,

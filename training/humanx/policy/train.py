@@ -321,8 +321,12 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     ckpt, log_path = out / "checkpoint.pt", out / "log.csv"
-    if resume and not ckpt.exists():
+    # checkpoint.pt is written once the distillation is done; before that, its rounds are in distill_state
+    distill_state = out / "distill-state.pt"
+    if resume and not ckpt.exists() and not distill_state.exists():
         raise DataError(f"{ckpt}: no checkpoint to resume from")
+    if not resume:
+        distill_state.unlink(missing_ok=True)
     torch.set_num_threads(cfg.threads)
 
     spec = cfg.policy_spec()
@@ -334,7 +338,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     extra_on = [bool(cfg.extra_data) and cfg.extra_data_from == 0]
     env = TrackingEnv(spec, load_reference_set(cfg, spec, extra_on[0]), env_cfg)
     trainer = Trainer(env, cfg.ppo_config())
-    if resume:
+    if resume and ckpt.exists():
         load_checkpoint(ckpt, trainer, schedule)
         schedule.apply(env_cfg)
     elif cfg.init:
@@ -349,9 +353,9 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
             trainer.vec.refresh()
 
     dcfg = cfg.distill_config()
-    if dcfg is not None and not resume:
+    if dcfg is not None and not (resume and ckpt.exists()):
         maybe_add_extra(0)
-        rows = distill(trainer, env, dcfg, progress)
+        rows = distill(trainer, env, dcfg, progress, distill_state)
         with open(out / "distill.csv", "w", newline="") as fh:
             w = csv.DictWriter(fh, list(rows[0]))
             w.writeheader()
@@ -359,6 +363,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         plot_distill(out / "distill.csv", out / "distill.png")
         trainer.vec.refresh()
         save_checkpoint(ckpt, trainer, schedule, cfg)
+        distill_state.unlink()
         export_policy(trainer.runner, spec, out / "distilled", {"task": "distilled from the balance teacher, before PPO",
                                                                 "iterations": 0, "final_assist": 0.0,
                                                                 "distill": rows[-1], "config": asdict(cfg)})
