@@ -8,7 +8,8 @@ export const SCRIPT = [
   [14, (h) => h.setHandTarget('right', null)],
   [16, (h) => h.walkTo(0, 1.0)],
   [20, (h) => h.playGesture('offer')],
-  [26, (h) => h.walkTo(0, 0.05)], // into the reactor: a push
+  // into the reactor wherever it stands (its pelvis), a push: the reactor may have walked off its start
+  [26, (h) => h.walkTo(h.state().reactor.joints[0][0], h.state().reactor.joints[0][2])],
   [34, (h) => h.walkTo(0.3, 1.5)],
   [40, (h) => h.playGesture('push')],
   [46, (h) => h.walkTo(-0.8, 1.2)],

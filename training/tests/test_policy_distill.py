@@ -18,6 +18,7 @@ from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.ppo import PPOConfig, Trainer
 from humanx.policy.reference import build_reference_set, synthetic_clips
 from humanx.policy.spec import load_spec
+from humanx.policy.train import CONFIGS, PolicyTrainConfig
 
 from test_policy_train import tiny_distillation_config
 
@@ -101,3 +102,11 @@ def test_an_interrupted_distillation_resumes_after_its_last_round(tmp_path, monk
     assert float(rows[1]["loss"]) == pytest.approx(saved["log"][1]["loss"])
     assert int(rows[2]["buffer"]) == 3 * 4 * 4  # the saved rounds' states came back (alone: 16)
     assert (run / "checkpoint.pt").exists() and not (run / "distill-state.pt").exists()
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in CONFIGS.glob("*.json")))
+def test_every_shipped_config_loads_and_its_workers_share_its_envs(name):
+    cfg = PolicyTrainConfig.load(CONFIGS / name)  # unknown or misspelt keys, at any level, are refused here
+    d = cfg.distill_config()
+    if d is not None and d.workers:
+        assert cfg.num_envs % d.workers == 0, (cfg.num_envs, d.workers)
