@@ -76,7 +76,7 @@ def test_a_worker_that_dies_is_named_in_one_error(setup):
 
 def test_an_interrupted_distillation_resumes_after_its_last_round(tmp_path, monkeypatch):
     cfg = tiny_distillation_config(tmp_path, "run")
-    cfg["distill"].update(rounds=3, workers=2)
+    cfg["distill"].update(rounds=3, workers=2, save_every_s=0)
     path = tmp_path / "run.json"
     path.write_text(json.dumps(cfg))
     real, calls, stop = distill_module._Pool.run, [], [True]

@@ -12,15 +12,17 @@ PPO continues from it and export.py exports it unchanged.
 
 Labelling is the cost (the look-ahead teacher's roll-outs: ~34x the balance
 teacher's), so `workers` processes can each run a share of the envs with their
-own teacher; the fit stays in this process. After every round the student,
-its optimiser and the buffer are written to `state_path`, from which an
-interrupted distillation continues (its envs start new episodes).
+own teacher; the fit stays in this process. After a round (at most every
+`save_every_s`) the student, its optimiser and the buffer are written to
+`state_path`, from which an interrupted distillation continues (its envs start
+new episodes).
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -49,6 +51,9 @@ class DistillConfig:
     teacher: dict | None = None  # TeacherGains fields
     lookahead: dict | None = None  # LookaheadConfig fields: label with the look-ahead teacher (lookahead.py) instead
     workers: int = 0  # processes that run and label the envs, num_envs / workers each (0: this process does)
+    # seconds between saves of the distillation's state: writing the buffer (~0.5 GB at 200k labels) after every
+    # 10-s round of the balance teacher would add a tenth to the run
+    save_every_s: float = 60.0
 
 
 class Labeller:
@@ -141,7 +146,7 @@ class _Pool:
 def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bool = True,
             state_path: Path | None = None) -> list[dict]:
     """Fit trainer's actor to the teacher on env (assist should be 0); returns one log row per round. With
-    `state_path`, every round is saved there, and a distillation saved there before continues after its round."""
+    `state_path`, rounds are saved there, and a distillation saved there before continues after its round."""
     actor = trainer.runner.alg.actor
     params = [p for n, p in actor.named_parameters() if "distribution" not in n]  # the mean network, not the std
     opt = torch.optim.Adam(params, lr=cfg.learning_rate)
@@ -159,7 +164,7 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
         actor.load_state_dict(s["actor"]), opt.load_state_dict(s["optimizer"])
         log, head, filled = s["log"], s["head"], s["filled"]
         obs_buf[:filled], act_buf[:filled] = s["obs"], s["act"]
-    labeller = Labeller(env, cfg)
+    labeller, saved_at = Labeller(env, cfg), time.monotonic()
     pool = _Pool(env, cfg, actor, labeller.tau_ref) if cfg.workers > 0 else None
     try:
         for r in tqdm(range(len(log), cfg.rounds), desc="distill", disable=not progress,
@@ -192,7 +197,8 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
             log.append(row)
             if progress:
                 tqdm.write(f"round {r:3d} beta {beta:.2f} loss {row['loss']:.4f} episodes {ended} fell {fell}")
-            if state_path is not None:
+            if state_path is not None and time.monotonic() - saved_at >= cfg.save_every_s:
+                saved_at = time.monotonic()
                 tmp = state_path.with_suffix(".tmp")
                 torch.save({"actor": actor.state_dict(), "optimizer": opt.state_dict(), "log": log, "head": head,
                             "filled": filled, "obs": obs_buf[:filled], "act": act_buf[:filled],

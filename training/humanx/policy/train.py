@@ -363,7 +363,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         plot_distill(out / "distill.csv", out / "distill.png")
         trainer.vec.refresh()
         save_checkpoint(ckpt, trainer, schedule, cfg)
-        distill_state.unlink()
+        distill_state.unlink(missing_ok=True)
         export_policy(trainer.runner, spec, out / "distilled", {"task": "distilled from the balance teacher, before PPO",
                                                                 "iterations": 0, "final_assist": 0.0,
                                                                 "distill": rows[-1], "config": asdict(cfg)})
