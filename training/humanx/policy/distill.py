@@ -117,18 +117,19 @@ class _Pool:
             child.close()
             self.conns.append(parent), self.procs.append(p)
 
+    def _call(self, i: int, f, *args):
+        """f(*args) on worker i's end of its pipe; a dead worker is a DataError that names it."""
+        try:
+            return f(*args)
+        except (EOFError, BrokenPipeError, ConnectionResetError):
+            self.procs[i].join(1)
+            raise DataError(f"distillation worker {i} died (exit code {self.procs[i].exitcode})") from None
+
     def run(self, actor: torch.nn.Module, beta: float, seed: list[int]) -> tuple:
-        weights, parts = actor.state_dict(), []
-        for stage in ("send", "recv"):
-            for i, c in enumerate(self.conns):
-                try:
-                    if stage == "send":
-                        c.send((weights, beta, seed + [i]))
-                    else:
-                        parts.append(c.recv())
-                except (EOFError, BrokenPipeError, ConnectionResetError):
-                    self.procs[i].join(1)
-                    raise DataError(f"distillation worker {i} died (exit code {self.procs[i].exitcode})") from None
+        weights = actor.state_dict()
+        for i, c in enumerate(self.conns):  # all workers start before any is waited for
+            self._call(i, c.send, (weights, beta, seed + [i]))
+        parts = [self._call(i, c.recv) for i, c in enumerate(self.conns)]
         return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
                 sum(p[2] for p in parts), sum(p[3] for p in parts))
 
