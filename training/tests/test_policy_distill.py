@@ -13,7 +13,7 @@ import torch
 from humanx.cli import MODELS_DIR, main
 from humanx.data.clip import DataError
 from humanx.policy import distill as distill_module
-from humanx.policy.distill import DistillConfig, Labeller, _Pool
+from humanx.policy.distill import DistillConfig, Labeller, _Pool, chronological
 from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.ppo import PPOConfig, Trainer
 from humanx.policy.reference import build_reference_set, synthetic_clips
@@ -74,7 +74,8 @@ def test_a_worker_that_dies_is_named_in_one_error(setup):
         _Pool(env, DistillConfig(workers=3), actor, None)
 
 
-def test_an_interrupted_distillation_resumes_after_its_last_round(tmp_path, monkeypatch):
+@pytest.mark.parametrize("more_rounds", [0, 1])  # 1: resumed with a bigger buffer, which keeps the saved labels
+def test_an_interrupted_distillation_resumes_after_its_last_round(tmp_path, monkeypatch, more_rounds):
     cfg = tiny_distillation_config(tmp_path, "run")
     cfg["distill"].update(rounds=3, workers=2, save_every_s=0)
     path = tmp_path / "run.json"
@@ -95,13 +96,23 @@ def test_an_interrupted_distillation_resumes_after_its_last_round(tmp_path, monk
     assert [r["round"] for r in saved["log"]] == [0, 1] and not (run / "checkpoint.pt").exists()
 
     calls.clear(), stop.clear()
+    cfg["distill"]["rounds"] += more_rounds
+    path.write_text(json.dumps(cfg))
     assert main(["train-policy", "--config", str(path), "--no-progress", "--resume"]) == 0
-    assert [c[1] for c in calls] == [2]  # the seeds name the round: only the third ran again
+    assert [c[1] for c in calls] == list(range(2, 3 + more_rounds))  # the seeds name the round: the third ran again
     rows = list(csv.DictReader(open(run / "distill.csv")))
-    assert [int(r["round"]) for r in rows] == [0, 1, 2]
+    assert [int(r["round"]) for r in rows] == list(range(3 + more_rounds))
     assert float(rows[1]["loss"]) == pytest.approx(saved["log"][1]["loss"])
-    assert int(rows[2]["buffer"]) == 3 * 4 * 4  # the saved rounds' states came back (alone: 16)
+    # the saved rounds' states came back (alone: 16), 4 steps x 4 envs a round
+    assert [int(r["buffer"]) for r in rows[2:]] == [16 * k for k in range(3, 3 + more_rounds + 1)]
     assert (run / "checkpoint.pt").exists() and not (run / "distill-state.pt").exists()
+
+
+def test_a_saved_ring_buffer_comes_back_oldest_first_with_its_newest_rows():
+    ring = np.array([6, 7, 8, 3, 4, 5])  # written 3..8, wrapped: the head (next slot) is 3
+    assert chronological(ring, 3, 10).tolist() == [3, 4, 5, 6, 7, 8]  # a bigger buffer keeps all
+    assert chronological(ring, 3, 4).tolist() == [5, 6, 7, 8]  # a smaller one the newest
+    assert chronological(np.array([0, 1, 2]), 3, 10).tolist() == [0, 1, 2]  # never wrapped: head == filled
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in CONFIGS.glob("*.json")))

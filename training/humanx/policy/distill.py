@@ -144,6 +144,12 @@ class _Pool:
                 p.terminate()
 
 
+def chronological(ring: np.ndarray, head: int, keep: int) -> np.ndarray:
+    """A saved ring buffer's rows oldest first (the ring starts at `head`), the newest `keep` of them: a run resumed
+    with more rounds (a bigger buffer) or a smaller `buffer` keeps its newest labels."""
+    return np.roll(ring, -head, axis=0)[-keep:]
+
+
 def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bool = True,
             state_path: Path | None = None) -> list[dict]:
     """Fit trainer's actor to the teacher on env (assist should be 0); returns one log row per round. With
@@ -160,11 +166,14 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
     log: list[dict] = []
     if state_path is not None and state_path.exists():
         s = torch.load(state_path, weights_only=False)
-        if s["buffer_shape"] != (size, env.spec.obs_dim, env.model.nu):
-            raise DataError(f"{state_path}: saved for another buffer or observation size; remove it to start over")
+        if s["obs"].shape[1:] != obs_buf.shape[1:] or s["act"].shape[1:] != act_buf.shape[1:]:
+            raise DataError(f"{state_path}: saved for another observation or action size; remove it to start over")
         actor.load_state_dict(s["actor"]), opt.load_state_dict(s["optimizer"])
-        log, head, filled = s["log"], s["head"], s["filled"]
-        obs_buf[:filled], act_buf[:filled] = s["obs"], s["act"]
+        log = s["log"]
+        obs_old, act_old = (chronological(s[k], s["head"], size) for k in ("obs", "act"))
+        filled = len(obs_old)
+        head = filled % size
+        obs_buf[:filled], act_buf[:filled] = obs_old, act_old
     labeller, saved_at = Labeller(env, cfg), time.monotonic()
     pool = _Pool(env, cfg, actor, labeller.tau_ref) if cfg.workers > 0 else None
     try:
@@ -202,8 +211,7 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
                 saved_at = time.monotonic()
                 tmp = state_path.with_suffix(".tmp")
                 torch.save({"actor": actor.state_dict(), "optimizer": opt.state_dict(), "log": log, "head": head,
-                            "filled": filled, "obs": obs_buf[:filled], "act": act_buf[:filled],
-                            "buffer_shape": (size, env.spec.obs_dim, env.model.nu)}, tmp)
+                            "obs": obs_buf[:filled], "act": act_buf[:filled]}, tmp)
                 os.replace(tmp, state_path)
     finally:
         if pool is not None:
