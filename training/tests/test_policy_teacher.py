@@ -85,17 +85,22 @@ def test_inverse_dynamics_feedforward_cuts_the_joint_error():
     assert with_ff < 0.7 * without, (with_ff, without)
 
 
-def test_distilled_student_follows_the_teacher(standing):
+@pytest.mark.parametrize("refit_epochs", [0, 20])  # 20: the student then is a fresh one fitted to the whole buffer
+def test_distilled_student_follows_the_teacher(standing, refit_epochs):
     spec, _ = standing
     refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, synthetic_clips(4, 300, seed=1, motion=0.5))
     torch.manual_seed(0)
     env = TrackingEnv(spec, refs, EnvConfig(num_envs=8, assist=0.0, mismatch_prob=0.0, seed=0))
     trainer = Trainer(env, PPOConfig(hidden=(64, 64), amp=False))
     # 4 rounds x 32 steps x 8 envs = 1024 labelled states into a 600-state buffer: it wraps
-    cfg = DistillConfig(rounds=4, steps_per_round=32, beta_rounds=2, epochs=8, batch=256, buffer=600)
-    log = distill(trainer, env, cfg, progress=False)
+    cfg = DistillConfig(rounds=4, steps_per_round=32, beta_rounds=2, epochs=8, batch=256, buffer=600,
+                        refit_epochs=refit_epochs)
+    log, refit_log = distill(trainer, env, cfg, progress=False)
     assert [r["buffer"] for r in log] == [256, 512, 600, 600]
     assert log[-1]["loss"] < 0.5 * log[0]["loss"], [r["loss"] for r in log]
+    assert len(refit_log) == refit_epochs
+    if refit_epochs:  # it starts from fresh weights: its first epoch's loss is far above its last
+        assert refit_log[-1]["holdout_loss"] < 0.5 * refit_log[0]["loss"], refit_log
 
     # On its own (no teacher in control), on states it reaches itself: close to what the teacher would do.
     check = TrackingEnv(spec, refs, EnvConfig(num_envs=8, assist=0.0, mismatch_prob=0.0, seed=7))

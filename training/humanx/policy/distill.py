@@ -54,6 +54,12 @@ class DistillConfig:
     # seconds between saves of the distillation's state: writing the buffer (~0.5 GB at 200k labels) after every
     # 10-s round of the balance teacher would add a tenth to the run
     save_every_s: float = 60.0
+    # After the last round, a fresh student fitted to the whole buffer (epochs; 0: keep the round-by-round one).
+    # The rounds' student, fitted 2 epochs a round at one rate, tracked 69.8 % of the test clips after 23 rounds of
+    # look-ahead labels; a fresh one fitted to those labels for 30 epochs with a decaying rate, 79.4 % (docs/policy).
+    refit_epochs: int = 0
+    refit_learning_rate: float = 1e-3  # the peak of a one-cycle schedule
+    refit_holdout: float = 0.05  # share of the buffer held out of the refit to report its loss on unseen labels
 
 
 class Labeller:
@@ -150,10 +156,52 @@ def chronological(ring: np.ndarray, head: int, keep: int) -> np.ndarray:
     return np.roll(ring, -head, axis=0)[-keep:]
 
 
+def refit(actor: torch.nn.Module, obs: np.ndarray, act: np.ndarray, cfg: DistillConfig, seed: int,
+          progress: bool = True) -> list[dict]:
+    """Re-initialises the actor's mean network (its observation normaliser kept) and fits it to (obs, act) for
+    cfg.refit_epochs; returns one log row per epoch. DAgger's own student is fitted a little each round, always at
+    one rate, mostly to the early rounds' labels; this is the aggregate fitted once, as DAgger is usually stated."""
+    linears = [m for m in actor.mlp.modules() if isinstance(m, torch.nn.Linear)]
+    torch.manual_seed(seed)
+    for m in linears:
+        m.reset_parameters()
+    torch.nn.init.zeros_(linears[-1].weight), torch.nn.init.zeros_(linears[-1].bias)  # as PPOConfig.zero_init_mean
+    rng = np.random.default_rng([seed, 2])
+    order = rng.permutation(len(obs))
+    held, fit = order[: int(len(obs) * cfg.refit_holdout)], order[int(len(obs) * cfg.refit_holdout) :]
+    params = [p for n, p in actor.named_parameters() if "distribution" not in n]
+    opt = torch.optim.Adam(params, lr=cfg.refit_learning_rate)
+    batches = (len(fit) + cfg.batch - 1) // cfg.batch
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.refit_learning_rate, total_steps=cfg.refit_epochs * batches,
+                                                pct_start=0.05)
+
+    def mse(idx: np.ndarray) -> torch.Tensor:
+        x = TensorDict({"policy": torch.from_numpy(obs[idx])}, batch_size=[len(idx)])
+        return torch.mean((actor(x) - torch.from_numpy(act[idx])) ** 2)
+
+    log = []
+    for e in tqdm(range(cfg.refit_epochs), desc="refit", disable=not progress):
+        losses = []
+        for idx in np.array_split(rng.permutation(fit), batches):
+            loss = mse(idx)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            losses.append(float(loss.detach()))
+        with torch.no_grad():
+            held_loss = float(mse(held)) if len(held) else None
+        log.append({"epoch": e, "loss": float(np.mean(losses)), "holdout_loss": held_loss})
+        if progress:
+            tqdm.write(f"refit epoch {e:3d} loss {log[-1]['loss']:.5f} held out {held_loss}")
+    return log
+
+
 def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bool = True,
-            state_path: Path | None = None) -> list[dict]:
-    """Fit trainer's actor to the teacher on env (assist should be 0); returns one log row per round. With
-    `state_path`, rounds are saved there, and a distillation saved there before continues after its round."""
+            state_path: Path | None = None) -> tuple[list[dict], list[dict]]:
+    """Fit trainer's actor to the teacher on env (assist should be 0); returns one log row per round and, with
+    cfg.refit_epochs, one per epoch of the refit. With `state_path`, rounds are saved there, and a distillation
+    saved there before continues after its round (the last round is always saved: a cut-off refit starts again)."""
     actor = trainer.runner.alg.actor
     params = [p for n, p in actor.named_parameters() if "distribution" not in n]  # the mean network, not the std
     opt = torch.optim.Adam(params, lr=cfg.learning_rate)
@@ -207,7 +255,7 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
             log.append(row)
             if progress:
                 tqdm.write(f"round {r:3d} beta {beta:.2f} loss {row['loss']:.4f} episodes {ended} fell {fell}")
-            if state_path is not None and time.monotonic() - saved_at >= cfg.save_every_s:
+            if state_path is not None and (time.monotonic() - saved_at >= cfg.save_every_s or r == cfg.rounds - 1):
                 saved_at = time.monotonic()
                 tmp = state_path.with_suffix(".tmp")
                 torch.save({"actor": actor.state_dict(), "optimizer": opt.state_dict(), "log": log, "head": head,
@@ -216,4 +264,5 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
     finally:
         if pool is not None:
             pool.close()
-    return log
+    refit_log = refit(actor, obs_buf[:filled], act_buf[:filled], cfg, seed, progress) if cfg.refit_epochs else []
+    return log, refit_log

@@ -355,18 +355,22 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     dcfg = cfg.distill_config()
     if dcfg is not None and not (resume and ckpt.exists()):
         maybe_add_extra(0)
-        rows = distill(trainer, env, dcfg, progress, distill_state)
-        with open(out / "distill.csv", "w", newline="") as fh:
-            w = csv.DictWriter(fh, list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        rows, refit_rows = distill(trainer, env, dcfg, progress, distill_state)
+        for name, table in (("distill.csv", rows), ("refit.csv", refit_rows)):
+            (out / name).unlink(missing_ok=True)  # a refit.csv left by an earlier run into this folder
+            if table:
+                with open(out / name, "w", newline="") as fh:
+                    w = csv.DictWriter(fh, list(table[0]))
+                    w.writeheader()
+                    w.writerows(table)
         plot_distill(out / "distill.csv", out / "distill.png")
         trainer.vec.refresh()
         save_checkpoint(ckpt, trainer, schedule, cfg)
         distill_state.unlink(missing_ok=True)
         export_policy(trainer.runner, spec, out / "distilled", {"task": "distilled from the balance teacher, before PPO",
                                                                 "iterations": 0, "final_assist": 0.0,
-                                                                "distill": rows[-1], "config": asdict(cfg)})
+                                                                "distill": rows[-1], "refit": refit_rows[-1:],
+                                                                "config": asdict(cfg)})
 
     runner = trainer.runner
     start = runner.current_learning_iteration
@@ -417,6 +421,8 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     }
     if (out / "distill.csv").exists():
         record["distill"] = list(csv.DictReader(open(out / "distill.csv")))[-1]
+    if (out / "refit.csv").exists():
+        record["refit"] = list(csv.DictReader(open(out / "refit.csv")))[-1]
     export_policy(runner, spec, out, record)
     return out
 
