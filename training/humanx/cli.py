@@ -296,6 +296,20 @@ def cmd_export_policy(args: argparse.Namespace) -> None:
     print(f"wrote {onnx_path} and {json_path}")
 
 
+def cmd_ensemble_policy(args: argparse.Namespace) -> None:
+    from .data.clip import DataError
+    from .policy.export import export_ensemble
+
+    for m in args.members:
+        if not Path(m).is_file() or not Path(m).with_suffix(".json").is_file():
+            raise UserError(f"{m}: no such policy.onnx with its policy.json beside it")
+    try:
+        onnx_path, json_path = export_ensemble([Path(m) for m in args.members], Path(args.out))
+    except DataError as e:
+        raise UserError(str(e)) from None
+    print(f"wrote {onnx_path} and {json_path}: the mean of {len(args.members)} policies")
+
+
 def cmd_eval_features(args: argparse.Namespace) -> None:
     import torch
 
@@ -468,6 +482,10 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--run", default="runs/policy/cpu", help="run folder with checkpoint.pt and config.json")
     ep.add_argument("--out", default=str(MODELS_DIR), help="where to write policy.onnx + policy.json")
     ep.set_defaults(func=cmd_export_policy)
+    en = sub.add_parser("ensemble-policy", help="one policy.onnx + policy.json that averages several exported policies' actions")
+    en.add_argument("members", nargs="+", help="policy.onnx files, each with its policy.json beside it")
+    en.add_argument("--out", default=str(MODELS_DIR), help="where to write policy.onnx + policy.json")
+    en.set_defaults(func=cmd_ensemble_policy)
     t = sub.add_parser("export-text", help="export the int8 ONNX text encoder + tokenizer and prompts.json")
     t.add_argument("--out", default=str(MODELS_DIR))
     t.set_defaults(func=cmd_export_text)

@@ -95,7 +95,7 @@ def test_distilled_student_follows_the_teacher(standing, refit_epochs):
     # 4 rounds x 32 steps x 8 envs = 1024 labelled states into a 600-state buffer: it wraps
     cfg = DistillConfig(rounds=4, steps_per_round=32, beta_rounds=2, epochs=8, batch=256, buffer=600,
                         refit_epochs=refit_epochs)
-    log, refit_log = distill(trainer, env, cfg, progress=False)
+    log, refit_log, _ = distill(trainer, env, cfg, progress=False)
     assert [r["buffer"] for r in log] == [256, 512, 600, 600]
     assert log[-1]["loss"] < 0.5 * log[0]["loss"], [r["loss"] for r in log]
     assert len(refit_log) == refit_epochs

@@ -13,6 +13,7 @@ import json
 
 import mujoco
 import numpy as np
+import onnxruntime as ort
 import pytest
 import torch
 from tensordict import TensorDict
@@ -182,6 +183,37 @@ def test_a_distillation_only_run_exports_a_sidecar_the_page_can_parse(tmp_path):
 
     training = json.loads((tmp_path / "run" / "policy.json").read_text(), parse_constant=no_constants)["training"]
     assert training["iterations"] == 0 and training["final_success_rate"] is None
+
+
+def test_a_refitted_run_keeps_its_rounds_student_and_the_two_average_into_one_policy(tmp_path, capsys):
+    cfg = tiny_distillation_config(tmp_path, "run")
+    cfg["distill"].update(rounds=2, refit_epochs=3, refit_holdout=0.25)
+    (tmp_path / "run.json").write_text(json.dumps(cfg))
+    assert main(["train-policy", "--config", str(tmp_path / "run.json"), "--no-progress"]) == 0
+    run = tmp_path / "run"
+    refit_rows = list(csv.DictReader(open(run / "refit.csv")))
+    assert [int(r["epoch"]) for r in refit_rows] == [0, 1, 2] and float(refit_rows[-1]["holdout_loss"]) > 0
+    members = [run / "rounds" / "policy.onnx", run / "policy.onnx"]
+    assert main(["ensemble-policy", *map(str, members), "--out", str(tmp_path / "both")]) == 0
+
+    obs = np.random.default_rng(1).standard_normal((8, json.loads((run / "policy.json").read_text())["observation"]["size"]))
+    act = lambda p: np.concatenate([ort.InferenceSession(str(p)).run(None, {"obs": o[None].astype(np.float32)})[0] for o in obs])  # noqa: E731
+    a, b = act(members[0]), act(members[1])
+    assert np.abs(a - b).max() > 1e-3  # the refit is another network than the rounds' student
+    np.testing.assert_allclose(act(tmp_path / "both" / "policy.onnx"), (a + b) / 2, atol=1e-5)
+    side = json.loads((tmp_path / "both" / "policy.json").read_text())
+    assert side["observation"] == json.loads((run / "policy.json").read_text())["observation"]
+    assert side["training"]["members"] == [str(m) for m in members]
+
+    # members that do not observe the same things are refused, in one line, and nothing is written
+    other = json.loads((run / "policy.json").read_text())
+    other["observation"]["ref_offsets"] = [1, 2, 4]
+    (tmp_path / "odd").mkdir()
+    (tmp_path / "odd" / "policy.onnx").write_bytes(members[1].read_bytes())
+    (tmp_path / "odd" / "policy.json").write_text(json.dumps(other))
+    capsys.readouterr()
+    assert main(["ensemble-policy", str(members[0]), str(tmp_path / "odd" / "policy.onnx"), "--out", str(tmp_path / "no")]) != 0
+    assert "differs" in capsys.readouterr().err and not (tmp_path / "no").exists()
 
 
 def test_a_run_can_start_from_another_runs_networks_and_label_with_the_look_ahead_teacher(tmp_path, capsys):

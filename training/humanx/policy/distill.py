@@ -20,6 +20,7 @@ new episodes).
 
 from __future__ import annotations
 
+import copy
 import multiprocessing as mp
 import os
 import time
@@ -198,10 +199,11 @@ def refit(actor: torch.nn.Module, obs: np.ndarray, act: np.ndarray, cfg: Distill
 
 
 def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bool = True,
-            state_path: Path | None = None) -> tuple[list[dict], list[dict]]:
+            state_path: Path | None = None) -> tuple[list[dict], list[dict], dict | None]:
     """Fit trainer's actor to the teacher on env (assist should be 0); returns one log row per round and, with
-    cfg.refit_epochs, one per epoch of the refit. With `state_path`, rounds are saved there, and a distillation
-    saved there before continues after its round (the last round is always saved: a cut-off refit starts again)."""
+    cfg.refit_epochs, one per epoch of the refit and the rounds' student (its state dict; the actor is the refit).
+    With `state_path`, rounds are saved there, and a distillation saved there before continues after its round
+    (the last round is always saved: a cut-off refit starts again)."""
     actor = trainer.runner.alg.actor
     params = [p for n, p in actor.named_parameters() if "distribution" not in n]  # the mean network, not the std
     opt = torch.optim.Adam(params, lr=cfg.learning_rate)
@@ -264,5 +266,7 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
     finally:
         if pool is not None:
             pool.close()
-    refit_log = refit(actor, obs_buf[:filled], act_buf[:filled], cfg, seed, progress) if cfg.refit_epochs else []
-    return log, refit_log
+    if not cfg.refit_epochs:
+        return log, [], None
+    rounds_student = copy.deepcopy(actor.state_dict())
+    return log, refit(actor, obs_buf[:filled], act_buf[:filled], cfg, seed, progress), rounds_student

@@ -3,6 +3,11 @@
 The actor's observation normaliser is part of the graph (rsl-rl's ONNX export),
 so the browser feeds raw observations built from the layout in policy.json.
 onnxruntime-web 1.30 refuses IR > 13 (DESIGN.md), hence the IR pin.
+
+`export_ensemble` averages the actions of several exported policies in one graph
+(the page loads it as any policy.onnx): two students of one DAgger buffer, each
+tracking 77-78 % of the validation clips, track 78 % averaged and fell 1 and 3
+times in the page's minute of puppeting against 6-12 (docs/policy).
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import onnx
+from onnx import compose, helper
 import onnxruntime as ort
 import torch
 from tensordict import TensorDict
@@ -48,6 +54,59 @@ def export_policy(runner, spec: PolicySpec, out_dir: Path, record: dict | None =
                        "max_abs_diff_vs_torch": err}
     sidecar["training"] = record or {}
     text = json.dumps(sidecar, indent=1, allow_nan=False) + "\n"  # NaN is not JSON: the page could not read it
+    onnx_path.write_bytes(data)
+    json_path.write_text(text)
+    return onnx_path, json_path
+
+
+def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> tuple[Path, Path]:
+    """One policy.onnx whose actions are the mean of the members' (exported policies with equal sidecars but for
+    their training record), checked against the members in onnxruntime before writing."""
+    from ..data.clip import DataError
+
+    if len(members) < 2:
+        raise DataError("an ensemble needs at least two policies")
+    sidecars = [json.loads(Path(m).with_suffix(".json").read_text()) for m in members]
+    interface = [{k: v for k, v in c.items() if k not in ("onnx", "training")} for c in sidecars]
+    for m, c in zip(members[1:], interface[1:]):
+        if c != interface[0]:
+            raise DataError(f"{m}: its policy.json differs from {members[0]}'s (observation, actions or model); not averaged")
+    merged = None
+    for i, m in enumerate(members):
+        model = compose.add_prefix(onnx.load(str(m)), f"m{i}_")
+        merged = model if merged is None else compose.merge_models(merged, model, io_map=[])
+    graph = merged.graph
+    for node in graph.node:  # every member reads the one input
+        node.input[:] = ["obs" if x in {f"m{i}_obs" for i in range(len(members))} else x for x in node.input]
+    del graph.input[1:]
+    graph.input[0].name = "obs"
+    outs = [o for o in graph.output]
+    graph.node.append(helper.make_node("Mean", [o.name for o in outs], ["actions"]))
+    result = onnx.ValueInfoProto()
+    result.CopyFrom(outs[0])
+    result.name = "actions"
+    del graph.output[:]
+    graph.output.append(result)
+    merged.ir_version = min(merged.ir_version, MAX_IR_VERSION)
+    onnx.checker.check_model(merged)
+    data = merged.SerializeToString()
+
+    obs = np.random.default_rng(0).standard_normal((64, interface[0]["observation"]["size"])).astype(np.float32)
+    run = lambda sess: np.concatenate([sess.run(None, {"obs": obs[i : i + 1]})[0] for i in range(len(obs))])  # noqa: E731
+    expect = np.mean([run(ort.InferenceSession(str(m), providers=["CPUExecutionProvider"])) for m in members], axis=0)
+    err = float(np.abs(run(ort.InferenceSession(data, providers=["CPUExecutionProvider"])) - expect).max())
+    if err > atol:
+        raise RuntimeError(f"ensemble differs from its members' mean by {err:.2e} (> {atol:.0e}); not written")
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    onnx_path, json_path = out_dir / "policy.onnx", out_dir / "policy.json"
+    sidecar = dict(sidecars[0])
+    sidecar["onnx"] = {**sidecars[0]["onnx"], "ir_version": merged.ir_version, "max_abs_diff_vs_members_mean": err}
+    sidecar["onnx"].pop("max_abs_diff_vs_torch", None)
+    sidecar["training"] = {"task": "the mean of several policies' actions", "members": [str(m) for m in members],
+                           "member_training": [c.get("training", {}) for c in sidecars]}
+    text = json.dumps(sidecar, indent=1, allow_nan=False) + "\n"
     onnx_path.write_bytes(data)
     json_path.write_text(text)
     return onnx_path, json_path

@@ -30,6 +30,7 @@ normalisers, curriculum and random generators.
 
 from __future__ import annotations
 
+import copy
 import csv
 import dataclasses
 import json
@@ -355,7 +356,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
     dcfg = cfg.distill_config()
     if dcfg is not None and not (resume and ckpt.exists()):
         maybe_add_extra(0)
-        rows, refit_rows = distill(trainer, env, dcfg, progress, distill_state)
+        rows, refit_rows, rounds_student = distill(trainer, env, dcfg, progress, distill_state)
         for name, table in (("distill.csv", rows), ("refit.csv", refit_rows)):
             (out / name).unlink(missing_ok=True)  # a refit.csv left by an earlier run into this folder
             if table:
@@ -367,6 +368,13 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
         trainer.vec.refresh()
         save_checkpoint(ckpt, trainer, schedule, cfg)
         distill_state.unlink(missing_ok=True)
+        if rounds_student is not None:  # the rounds' own student as well: `humanx ensemble-policy` averages the two
+            actor, refitted = trainer.runner.alg.actor, copy.deepcopy(trainer.runner.alg.actor.state_dict())
+            actor.load_state_dict(rounds_student)
+            export_policy(trainer.runner, spec, out / "rounds", {"task": "DAgger's round-by-round student, before the refit",
+                                                                 "iterations": 0, "final_assist": 0.0, "distill": rows[-1],
+                                                                 "config": asdict(cfg)})
+            actor.load_state_dict(refitted)
         export_policy(trainer.runner, spec, out / "distilled", {"task": "distilled from the balance teacher, before PPO",
                                                                 "iterations": 0, "final_assist": 0.0,
                                                                 "distill": rows[-1], "refit": refit_rows[-1:],
