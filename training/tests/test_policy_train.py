@@ -203,7 +203,7 @@ def test_a_refitted_run_keeps_its_rounds_student_and_the_two_average_into_one_po
     np.testing.assert_allclose(act(tmp_path / "both" / "policy.onnx"), (a + b) / 2, atol=1e-5)
     side = json.loads((tmp_path / "both" / "policy.json").read_text())
     assert side["observation"] == json.loads((run / "policy.json").read_text())["observation"]
-    assert side["training"]["members"] == [str(m) for m in members]
+    assert side["training"]["members"] == [str(m) for m in members] and side["training"]["iterations"] == 0
 
     # members that do not observe the same things are refused, in one line, and nothing is written
     other = json.loads((run / "policy.json").read_text())

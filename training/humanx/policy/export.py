@@ -104,8 +104,10 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
     sidecar = dict(sidecars[0])
     sidecar["onnx"] = {**sidecars[0]["onnx"], "ir_version": merged.ir_version, "max_abs_diff_vs_members_mean": err}
     sidecar["onnx"].pop("max_abs_diff_vs_torch", None)
+    records = [c.get("training", {}) for c in sidecars]
     sidecar["training"] = {"task": "the mean of several policies' actions", "members": [str(m) for m in members],
-                           "member_training": [c.get("training", {}) for c in sidecars]}
+                           "iterations": max(int(r.get("iterations", 0)) for r in records),  # PPO's, as for one policy
+                           "member_training": records}
     text = json.dumps(sidecar, indent=1, allow_nan=False) + "\n"
     onnx_path.write_bytes(data)
     json_path.write_text(text)
