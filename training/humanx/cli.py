@@ -300,9 +300,6 @@ def cmd_ensemble_policy(args: argparse.Namespace) -> None:
     from .data.clip import DataError
     from .policy.export import export_ensemble
 
-    for m in args.members:
-        if not Path(m).is_file() or not Path(m).with_suffix(".json").is_file():
-            raise UserError(f"{m}: no such policy.onnx with its policy.json beside it")
     try:
         onnx_path, json_path = export_ensemble([Path(m) for m in args.members], Path(args.out))
     except DataError as e:

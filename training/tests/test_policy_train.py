@@ -214,6 +214,10 @@ def test_a_refitted_run_keeps_its_rounds_student_and_the_two_average_into_one_po
     capsys.readouterr()
     assert main(["ensemble-policy", str(members[0]), str(tmp_path / "odd" / "policy.onnx"), "--out", str(tmp_path / "no")]) != 0
     assert "differs" in capsys.readouterr().err and not (tmp_path / "no").exists()
+    (tmp_path / "odd" / "policy.onnx").write_bytes(b"not a model")
+    (tmp_path / "odd" / "policy.json").write_text((run / "policy.json").read_text())
+    assert main(["ensemble-policy", str(members[0]), str(tmp_path / "odd" / "policy.onnx"), "--out", str(tmp_path / "no")]) != 0
+    assert "not a policy.onnx" in capsys.readouterr().err and not (tmp_path / "no").exists()
 
 
 def test_a_run_can_start_from_another_runs_networks_and_label_with_the_look_ahead_teacher(tmp_path, capsys):

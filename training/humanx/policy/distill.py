@@ -56,8 +56,8 @@ class DistillConfig:
     # 10-s round of the balance teacher would add a tenth to the run
     save_every_s: float = 60.0
     # After the last round, a fresh student fitted to the whole buffer (epochs; 0: keep the round-by-round one).
-    # The rounds' student, fitted 2 epochs a round at one rate, tracked 69.8 % of the test clips after 23 rounds of
-    # look-ahead labels; a fresh one fitted to those labels for 30 epochs with a decaying rate, 79.4 % (docs/policy).
+    # The rounds' student is fitted 2 epochs a round at one rate, so the first rounds' labels weigh most: after 40
+    # rounds of look-ahead labels it tracked 72.2 % of the test clips, a fresh one fitted to the same buffer 77.0 %.
     refit_epochs: int = 0
     refit_learning_rate: float = 1e-3  # the peak of a one-cycle schedule
     refit_holdout: float = 0.05  # share of the buffer held out of the refit to report its loss on unseen labels

@@ -5,9 +5,9 @@ so the browser feeds raw observations built from the layout in policy.json.
 onnxruntime-web 1.30 refuses IR > 13 (DESIGN.md), hence the IR pin.
 
 `export_ensemble` averages the actions of several exported policies in one graph
-(the page loads it as any policy.onnx): two students of one DAgger buffer, each
-tracking 77-78 % of the validation clips, track 78 % averaged and fell 1 and 3
-times in the page's minute of puppeting against 6-12 (docs/policy).
+(the page loads it as any policy.onnx). Two students of one DAgger buffer err
+differently: averaged, they kept the better one's test clips and fell least in
+the page (docs/policy, "A refit of the buffer, and two students averaged").
 """
 
 from __future__ import annotations
@@ -66,7 +66,13 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
 
     if len(members) < 2:
         raise DataError("an ensemble needs at least two policies")
-    sidecars = [json.loads(Path(m).with_suffix(".json").read_text()) for m in members]
+    sidecars = []
+    for m in members:
+        try:
+            sidecars.append(json.loads(Path(m).with_suffix(".json").read_text()))
+            onnx.checker.check_model(str(m))
+        except (OSError, ValueError, onnx.checker.ValidationError) as e:
+            raise DataError(f"{m}: not a policy.onnx with a readable policy.json beside it ({type(e).__name__})") from None
     interface = [{k: v for k, v in c.items() if k not in ("onnx", "training")} for c in sidecars]
     for m, c in zip(members[1:], interface[1:]):
         if c != interface[0]:
