@@ -6,8 +6,8 @@ onnxruntime-web 1.30 refuses IR > 13 (DESIGN.md), hence the IR pin.
 
 `export_ensemble` averages the actions of several exported policies in one graph
 (the page loads it as any policy.onnx). Two students of one DAgger buffer err
-differently: averaged, they kept the better one's test clips and fell least in
-the page (docs/policy, "A refit of the buffer, and two students averaged").
+differently: averaged, they tracked more test clips than either (docs/policy,
+"A refit of the buffer, and two students averaged").
 """
 
 from __future__ import annotations
