@@ -35,7 +35,7 @@ from tqdm import tqdm
 from ..data.clip import DataError
 from .env import TrackingEnv
 from .lookahead import LookaheadConfig, LookaheadTeacher
-from .ppo import Trainer
+from .ppo import Trainer, zero_mean_output
 from .teacher import BalanceTeacher, TeacherGains
 
 
@@ -151,6 +151,17 @@ class _Pool:
                 p.terminate()
 
 
+def _mean_params(actor: torch.nn.Module) -> list[torch.nn.Parameter]:
+    """The parameters of the actor's mean network, not its action std: what imitation fits."""
+    return [p for n, p in actor.named_parameters() if "distribution" not in n]
+
+
+def _mse(actor: torch.nn.Module, obs: np.ndarray, act: np.ndarray, idx: np.ndarray) -> torch.Tensor:
+    """Mean squared error of the actor's mean action to the labels act, on the rows idx of obs."""
+    x = TensorDict({"policy": torch.from_numpy(obs[idx])}, batch_size=[len(idx)])
+    return torch.mean((actor(x) - torch.from_numpy(act[idx])) ** 2)
+
+
 def chronological(ring: np.ndarray, head: int, keep: int) -> np.ndarray:
     """A saved ring buffer's rows oldest first (the ring starts at `head`), the newest `keep` of them: a run resumed
     with more rounds (a bigger buffer) or a smaller `buffer` keeps its newest labels."""
@@ -162,36 +173,31 @@ def refit(actor: torch.nn.Module, obs: np.ndarray, act: np.ndarray, cfg: Distill
     """Re-initialises the actor's mean network (its observation normaliser kept) and fits it to (obs, act) for
     cfg.refit_epochs; returns one log row per epoch. DAgger's own student is fitted a little each round, always at
     one rate, mostly to the early rounds' labels; this is the aggregate fitted once, as DAgger is usually stated."""
-    linears = [m for m in actor.mlp.modules() if isinstance(m, torch.nn.Linear)]
     torch.manual_seed(seed)
-    for m in linears:
-        m.reset_parameters()
-    torch.nn.init.zeros_(linears[-1].weight), torch.nn.init.zeros_(linears[-1].bias)  # as PPOConfig.zero_init_mean
+    for m in actor.mlp.modules():
+        if isinstance(m, torch.nn.Linear):
+            m.reset_parameters()
+    zero_mean_output(actor)
     rng = np.random.default_rng([seed, 2])
     order = rng.permutation(len(obs))
     held, fit = order[: int(len(obs) * cfg.refit_holdout)], order[int(len(obs) * cfg.refit_holdout) :]
-    params = [p for n, p in actor.named_parameters() if "distribution" not in n]
-    opt = torch.optim.Adam(params, lr=cfg.refit_learning_rate)
+    opt = torch.optim.Adam(_mean_params(actor), lr=cfg.refit_learning_rate)
     batches = (len(fit) + cfg.batch - 1) // cfg.batch
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, cfg.refit_learning_rate, total_steps=cfg.refit_epochs * batches,
                                                 pct_start=0.05)
-
-    def mse(idx: np.ndarray) -> torch.Tensor:
-        x = TensorDict({"policy": torch.from_numpy(obs[idx])}, batch_size=[len(idx)])
-        return torch.mean((actor(x) - torch.from_numpy(act[idx])) ** 2)
 
     log = []
     for e in tqdm(range(cfg.refit_epochs), desc="refit", disable=not progress):
         losses = []
         for idx in np.array_split(rng.permutation(fit), batches):
-            loss = mse(idx)
+            loss = _mse(actor, obs, act, idx)
             opt.zero_grad()
             loss.backward()
             opt.step()
             sched.step()
             losses.append(float(loss.detach()))
         with torch.no_grad():
-            held_loss = float(mse(held)) if len(held) else None
+            held_loss = float(_mse(actor, obs, act, held)) if len(held) else None
         log.append({"epoch": e, "loss": float(np.mean(losses)), "holdout_loss": held_loss})
         if progress:
             tqdm.write(f"refit epoch {e:3d} loss {log[-1]['loss']:.5f} held out {held_loss}")
@@ -205,8 +211,7 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
     With `state_path`, rounds are saved there, and a distillation saved there before continues after its round
     (the last round is always saved: a cut-off refit starts again)."""
     actor = trainer.runner.alg.actor
-    params = [p for n, p in actor.named_parameters() if "distribution" not in n]  # the mean network, not the std
-    opt = torch.optim.Adam(params, lr=cfg.learning_rate)
+    opt = torch.optim.Adam(_mean_params(actor), lr=cfg.learning_rate)
     seed = trainer.cfg.seed
     # A ring buffer, allocated once: re-concatenating the buffer each round copied ~1 GB per round at 400k.
     size = min(cfg.buffer, cfg.rounds * cfg.steps_per_round * env.cfg.num_envs)
@@ -245,9 +250,7 @@ def distill(trainer: Trainer, env: TrackingEnv, cfg: DistillConfig, progress: bo
             for _ in range(cfg.epochs):
                 order = rng.permutation(filled)
                 for b in range(0, len(order), cfg.batch):
-                    idx = order[b : b + cfg.batch]
-                    x = TensorDict({"policy": torch.from_numpy(obs_buf[idx])}, batch_size=[len(idx)])
-                    loss = torch.mean((actor(x) - torch.from_numpy(act_buf[idx])) ** 2)
+                    loss = _mse(actor, obs_buf, act_buf, order[b : b + cfg.batch])
                     opt.zero_grad()
                     loss.backward()
                     opt.step()

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import onnx
+from google.protobuf.message import DecodeError
 from onnx import compose, helper
 import onnxruntime as ort
 import torch
@@ -66,27 +67,29 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
 
     if len(members) < 2:
         raise DataError("an ensemble needs at least two policies")
-    sidecars = []
+    sidecars, models = [], []
     for m in members:
         try:
             sidecars.append(json.loads(Path(m).with_suffix(".json").read_text()))
-            onnx.checker.check_model(str(m))
-        except (OSError, ValueError, onnx.checker.ValidationError) as e:
+            models.append(onnx.load(str(m)))
+            onnx.checker.check_model(models[-1])
+        except (OSError, ValueError, DecodeError, onnx.checker.ValidationError) as e:
             raise DataError(f"{m}: not a policy.onnx with a readable policy.json beside it ({type(e).__name__})") from None
     interface = [{k: v for k, v in c.items() if k not in ("onnx", "training")} for c in sidecars]
     for m, c in zip(members[1:], interface[1:]):
         if c != interface[0]:
             raise DataError(f"{m}: its policy.json differs from {members[0]}'s (observation, actions or model); not averaged")
     merged = None
-    for i, m in enumerate(members):
-        model = compose.add_prefix(onnx.load(str(m)), f"m{i}_")
+    for i, model in enumerate(models):
+        model = compose.add_prefix(model, f"m{i}_")
         merged = model if merged is None else compose.merge_models(merged, model, io_map=[])
     graph = merged.graph
+    inputs = {f"m{i}_obs" for i in range(len(models))}
     for node in graph.node:  # every member reads the one input
-        node.input[:] = ["obs" if x in {f"m{i}_obs" for i in range(len(members))} else x for x in node.input]
+        node.input[:] = ["obs" if x in inputs else x for x in node.input]
     del graph.input[1:]
     graph.input[0].name = "obs"
-    outs = [o for o in graph.output]
+    outs = list(graph.output)
     graph.node.append(helper.make_node("Mean", [o.name for o in outs], ["actions"]))
     result = onnx.ValueInfoProto()
     result.CopyFrom(outs[0])
@@ -99,7 +102,8 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
 
     obs = np.random.default_rng(0).standard_normal((64, interface[0]["observation"]["size"])).astype(np.float32)
     run = lambda sess: np.concatenate([sess.run(None, {"obs": obs[i : i + 1]})[0] for i in range(len(obs))])  # noqa: E731
-    expect = np.mean([run(ort.InferenceSession(str(m), providers=["CPUExecutionProvider"])) for m in members], axis=0)
+    expect = np.mean([run(ort.InferenceSession(m.SerializeToString(), providers=["CPUExecutionProvider"])) for m in models],
+                     axis=0)
     err = float(np.abs(run(ort.InferenceSession(data, providers=["CPUExecutionProvider"])) - expect).max())
     if err > atol:
         raise RuntimeError(f"ensemble differs from its members' mean by {err:.2e} (> {atol:.0e}); not written")

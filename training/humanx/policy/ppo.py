@@ -110,6 +110,13 @@ class PPOConfig:
         }
 
 
+def zero_mean_output(actor: torch.nn.Module) -> None:
+    """The actor's last layer to zero: its mean action is 0, the PD tracker (PPOConfig.zero_init_mean)."""
+    last = [m for m in actor.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+    torch.nn.init.zeros_(last.weight)
+    torch.nn.init.zeros_(last.bias)
+
+
 class Trainer:
     """PPO (rsl-rl) + AMP discriminator over one TrackingEnv."""
 
@@ -121,9 +128,7 @@ class Trainer:
         self.vec = RslVecEnv(env)
         self.runner = OnPolicyRunner(self.vec, cfg.runner_cfg(), log_dir=None, device=cfg.device)
         if cfg.zero_init_mean:
-            last = [m for m in self.runner.alg.actor.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
-            torch.nn.init.zeros_(last.weight)
-            torch.nn.init.zeros_(last.bias)
+            zero_mean_output(self.runner.alg.actor)
         self.rng = np.random.default_rng(cfg.seed)
         self.history: list[dict] = []
 

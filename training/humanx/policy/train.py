@@ -377,7 +377,7 @@ def train_policy(cfg: PolicyTrainConfig, resume: bool = False, progress: bool = 
             actor.load_state_dict(refitted)
         export_policy(trainer.runner, spec, out / "distilled", {"task": "distilled from the balance teacher, before PPO",
                                                                 "iterations": 0, "final_assist": 0.0,
-                                                                "distill": rows[-1], "refit": refit_rows[-1:],
+                                                                "distill": rows[-1], "refit": refit_rows[-1] if refit_rows else None,
                                                                 "config": asdict(cfg)})
 
     runner = trainer.runner
