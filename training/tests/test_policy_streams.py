@@ -14,7 +14,7 @@ from humanx.cli import MODELS_DIR
 from humanx.data.clip import REACTOR
 from humanx.policy.reference import build_reference_set, qpos_from_clip, qpos_from_page, synthetic_clips
 from humanx.policy.spec import load_spec
-from humanx.policy.streams import StreamError, load_stream, stream_pieces, stream_qpos
+from humanx.policy.streams import StreamError, load_stream, stream_pieces, stream_qpos, stream_timeline
 
 FPS = 30.0
 
@@ -98,3 +98,31 @@ def test_training_references_take_the_streams_pieces_as_often_as_configured(setu
     cfg.page_streams = [str(tmp_path / "nope.json")]
     with pytest.raises(DataError, match="nope.json"):
         load_reference_set(cfg, spec)
+
+
+def test_the_timeline_shows_a_body_walking_off_a_still_reference(setup):
+    """The recorded body (the trace) walks away at 0.3 m/s from a reference that stands, the actor 1 m off the body's
+    start, a stand-up after 2 s: the rows give the speeds, the gap growing by 0.3 m a second, the actor's nearest
+    approach and the stand-up, each in its own window."""
+    spec, model, dofs = setup
+    (a,) = synthetic_clips(1, 40, seed=4)
+    still = np.repeat(page_frames(a, len(dofs))[:1], 120, 0)  # 4 s of the first frame
+    q = qpos_from_page(model, dofs, still)
+    data = mujoco.MjData(model)
+    data.qpos[:] = q[0]
+    mujoco.mj_kinematics(model, data)
+    pelvis_yup = data.xpos[model.body("pelvis").id][[1, 2, 0]]  # MuJoCo Z-up -> the page's Y-up
+    trace = []
+    for k in range(80):  # 20 Hz for 4 s
+        body = np.tile(pelvis_yup + [0.3 * k / 20, 0, 0], (22, 1))
+        trace.append({"t": 5.0 + k / 20, "reactor": body.tolist(), "actor": np.tile(pelvis_yup + [0, 0, 1.0], (22, 1)).tolist(),
+                      "resets": 3 + (k >= 40)})
+    stream = {"dofs": dofs, "messages": [{"type": "reference", "t0": 5.0, "data": still.ravel().tolist()}], "trace": trace}
+    rows = stream_timeline(stream, model, FPS)
+    assert [r["t"] for r in rows] == [0.0, 1.0, 2.0, 3.0]
+    for i, r in enumerate(rows):
+        assert r["ref_speed"] < 1e-6 and abs(r["ref_ankle_up"]) < 1e-6
+        assert r["body_speed"] == pytest.approx(0.3, abs=1e-6)
+        assert r["body_ref"] == pytest.approx(0.3 * (i + 1 - 1 / 20), abs=1e-6)  # the window's last sample
+        assert r["actor"] == pytest.approx(np.hypot(1.0, 0.3 * i), abs=1e-6)  # its first sample
+    assert [r["standups"] for r in rows] == [0, 0, 1, 1]

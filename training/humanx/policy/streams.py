@@ -16,6 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ..axes import to_mujoco
 from ..data.clip import Clip
 from .reference import qpos_from_page
 
@@ -76,3 +77,43 @@ def stream_pieces(paths: list[str], model: mujoco.MjModel, fps: float, piece: in
                               meta={"stream": str(path), "from_frame": s}))
             qpos.append(q[s : s + piece])
     return clips, qpos
+
+
+def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: float = 1.0) -> list[dict]:
+    """What the recorded body did against its reference, per `window` seconds of the trace (`scripts/stream-timeline.py` prints it).
+
+    Each row: `t` (s from the trace's start), `ref_speed` (the reference pelvis's mean ground speed, m/s),
+    `ref_ankle_up` (its highest ankle above the first frame's lower one, m: a step), `body_speed` (the simulated
+    pelvis's median ground speed), `body_ref` (its largest ground distance from the reference's pelvis, m),
+    `actor` (the nearest ground distance between the two pelvises, m) and `standups` (resets since the start).
+    """
+    q = stream_qpos(stream, model, fps)
+    t_ref0 = next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
+    data, bodies = mujoco.MjData(model), [model.body(n).id for n in ("pelvis", "left_ankle", "right_ankle")]
+    ref = np.zeros((len(q), 3, 3))
+    for k in range(len(q)):
+        data.qpos[:] = q[k]
+        mujoco.mj_kinematics(model, data)
+        ref[k] = data.xpos[bodies]
+    ref_speed = np.r_[0.0, np.linalg.norm(np.diff(ref[:, 0, :2], axis=0), axis=1) * fps]
+    stand = float(ref[0, 1:, 2].min())
+
+    trace = stream["trace"]
+    t = np.array([r["t"] for r in trace])
+    body = to_mujoco(np.array([r["reactor"][0] for r in trace]))
+    actor = to_mujoco(np.array([r["actor"][0] for r in trace]))
+    resets = np.array([r["resets"] for r in trace]) - trace[0]["resets"]
+    k = np.clip(np.round((t - t_ref0) * fps).astype(int), 0, len(q) - 1)
+    body_ref = np.linalg.norm((body - ref[k, 0])[:, :2], axis=1)
+    near = np.linalg.norm((actor - body)[:, :2], axis=1)
+    body_speed = np.r_[0.0, np.linalg.norm(np.diff(body[:, :2], axis=0), axis=1) / np.maximum(np.diff(t), 1e-6)]
+    rows, rel = [], t - t[0]
+    for a in np.arange(0.0, rel[-1], window):
+        w = (rel >= a) & (rel < a + window)
+        if w.sum() < 2:
+            continue
+        kw = np.unique(k[w])
+        rows.append({"t": float(a), "ref_speed": float(ref_speed[kw].mean()), "ref_ankle_up": float(ref[kw, 1:, 2].max() - stand),
+                     "body_speed": float(np.median(body_speed[w])), "body_ref": float(body_ref[w].max()),
+                     "actor": float(near[w].min()), "standups": int(resets[w].max())})
+    return rows
