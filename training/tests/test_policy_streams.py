@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from humanx.axes import from_mujoco
 from humanx.cli import MODELS_DIR
 from humanx.data.clip import REACTOR
 from humanx.policy.reference import build_reference_set, qpos_from_clip, qpos_from_page, synthetic_clips
@@ -111,7 +112,7 @@ def test_the_timeline_shows_a_body_walking_off_a_still_reference(setup):
     data = mujoco.MjData(model)
     data.qpos[:] = q[0]
     mujoco.mj_kinematics(model, data)
-    pelvis_yup = data.xpos[model.body("pelvis").id][[1, 2, 0]]  # MuJoCo Z-up -> the page's Y-up
+    pelvis_yup = from_mujoco(data.xpos[model.body("pelvis").id])
     trace = []
     for k in range(80):  # 20 Hz for 4 s
         body = np.tile(pelvis_yup + [0.3 * k / 20, 0, 0], (22, 1))
