@@ -9,6 +9,8 @@ the assist at 0.
 from __future__ import annotations
 
 import csv
+import dataclasses
+from pathlib import Path
 import json
 
 import mujoco
@@ -21,9 +23,10 @@ from tensordict import TensorDict
 from humanx.cli import main
 from humanx.data.clip import DataError, save_clips
 from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.export import export_ensemble
 from humanx.policy.ppo import Trainer
 from humanx.policy.reference import build_reference_set, synthetic_clips
-from humanx.policy.train import CONFIGS, Curriculum, PolicyTrainConfig, Schedule, init_networks
+from humanx.policy.train import CONFIGS, Curriculum, PolicyTrainConfig, Schedule, init_networks, load_reference_clips
 
 
 def test_assist_drops_on_success_and_meets_the_deadline():
@@ -265,3 +268,48 @@ def test_a_run_that_observes_the_reference_further_ahead_starts_acting_as_its_in
     with pytest.raises(DataError, match="networks do not fit"):  # a checkpoint with other hidden sizes
         other = Trainer(TrackingEnv(specs[0], refs, EnvConfig(num_envs=2)), PolicyTrainConfig(**{**cfg, "ppo": {**cfg["ppo"], "hidden": [8]}}).ppo_config())
         init_networks(other, tmp_path / "first" / "checkpoint.pt", specs[0])
+
+
+def test_kind_copies_repeat_the_clips_of_a_kind_among_the_references(tmp_path):
+    clips = synthetic_clips(3, 30, seed=5, motion=0.3)
+    clips[1] = dataclasses.replace(clips[1], kind="handshake")
+    save_clips(tmp_path / "clips.npz", clips)
+    base = {"data": str(tmp_path / "clips.npz"), "standing_clips": 0}
+    plain = load_reference_clips(PolicyTrainConfig(**base))
+    mined = load_reference_clips(PolicyTrainConfig(**base, kind_copies={"handshake": 3, "hug": 4}))
+    assert [c.kind for c in plain].count("handshake") == 1
+    assert [c.kind for c in mined].count("handshake") == 3  # three in all; a kind with no clips adds none
+    assert len(mined) == len(plain) + 2
+
+
+def test_a_run_starts_from_an_exported_policy_or_one_member_of_an_ensemble(tmp_path):
+    """On a machine without the runs behind the shipped files: the actor read back from policy.onnx (or from one
+    member of an ensemble) acts as the checkpoint it was exported from."""
+    cfg = tiny_distillation_config(tmp_path, "first")
+    (tmp_path / "first.json").write_text(json.dumps(cfg))
+    assert main(["train-policy", "--config", str(tmp_path / "first.json"), "--no-progress"]) == 0
+    run = tmp_path / "first"
+    export_ensemble([run / "policy.onnx", run / "policy.onnx"], tmp_path / "pair")
+    conf = PolicyTrainConfig(**cfg)
+    spec = conf.policy_spec()
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, synthetic_clips(2, 60, seed=1, motion=1.0))
+
+    def act(init: Path | None) -> torch.Tensor:  # the same states (same seed) every time
+        env = TrackingEnv(spec, refs, EnvConfig(num_envs=2, seed=3))
+        trainer = Trainer(env, conf.ppo_config())
+        if init is not None:
+            init_networks(trainer, init, spec)
+        with torch.no_grad():
+            return trainer.runner.get_inference_policy()(TensorDict({"policy": torch.from_numpy(env.observe())}, batch_size=[2]))
+
+    expect = act(run / "checkpoint.pt")
+    assert not torch.allclose(expect, act(None), atol=1e-4)  # the init matters
+    assert torch.allclose(act(run / "policy.onnx"), expect, atol=1e-5)
+    assert torch.allclose(act(tmp_path / "pair" / "policy.onnx#1"), expect, atol=1e-5)
+    with pytest.raises(DataError, match="an ensemble; name one of its members"):
+        act(tmp_path / "pair" / "policy.onnx")
+    with pytest.raises(DataError, match="no policy member 2"):
+        act(tmp_path / "pair" / "policy.onnx#2")
+    wide = PolicyTrainConfig(**{**cfg, "ref_offsets": [1, 2, 3, 9]}).policy_spec()
+    with pytest.raises(DataError, match="observes"):
+        init_networks(Trainer(TrackingEnv(wide, refs, EnvConfig(num_envs=2)), conf.ppo_config()), run / "policy.onnx", wide)

@@ -122,3 +122,28 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
     onnx_path.write_bytes(data)
     json_path.write_text(text)
     return onnx_path, json_path
+
+
+def actor_from_onnx(path: Path, member: int | None = None) -> dict[str, np.ndarray]:
+    """The actor an exported policy.onnx holds (one `member` of an ensemble), as rsl-rl names its parameters: the
+    normaliser's mean and denominator (std + eps) and each layer's weight and bias, read from the graph's Sub, Div
+    and Gemm nodes in order. The inverse of export_policy, so that a run can start from the shipped files on a
+    machine that has none of the runs behind them."""
+    from ..data.clip import DataError
+
+    try:
+        model = onnx.load(str(path))
+    except (OSError, DecodeError) as e:
+        raise DataError(f"{path}: not a readable policy.onnx ({type(e).__name__})") from None
+    values = {i.name: onnx.numpy_helper.to_array(i) for i in model.graph.initializer}
+    prefix = "" if member is None else f"m{member}_"
+    nodes = [n for n in model.graph.node if n.output[0].startswith(prefix) and n.op_type in ("Sub", "Div", "Gemm")]
+    subs, divs, gemms = ([n for n in nodes if n.op_type == op] for op in ("Sub", "Div", "Gemm"))
+    if member is None and any(n.op_type == "Mean" for n in model.graph.node):
+        raise DataError(f"{path}: an ensemble; name one of its members (policy.onnx#0, #1, ...)")
+    if len(subs) != 1 or len(divs) != 1 or not gemms:
+        raise DataError(f"{path}: no policy{'' if member is None else f' member {member}'} in it (one normaliser, then layers)")
+    actor = {"obs_normalizer._mean": values[subs[0].input[1]], "denominator": values[divs[0].input[1]]}
+    for k, n in enumerate(gemms):
+        actor[f"mlp.{2 * k}.weight"], actor[f"mlp.{2 * k}.bias"] = values[n.input[1]], values[n.input[2]]
+    return actor

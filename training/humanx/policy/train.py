@@ -46,7 +46,7 @@ from ..cli import MODELS_DIR
 from ..data.clip import ARRAYS, Clip, DataError, load_clips
 from .distill import DistillConfig, distill
 from .env import EnvConfig, TrackingEnv
-from .export import export_policy
+from .export import actor_from_onnx, export_policy
 from .ppo import PPOConfig, Trainer
 from .reference import ReferenceSet, build_reference_set, synthetic_clips
 from .spec import REF_OFFSETS, PolicySpec, load_spec
@@ -92,6 +92,10 @@ class PolicyTrainConfig:
     page_streams: list = field(default_factory=list)
     stream_piece: int = 240
     stream_copies: int = 1
+    # Clips of these kinds (Clip.kind) among the references this many times in all (episodes draw clips uniformly):
+    # hard negatives by kind, as PHC mines them by clip. The students fail where the reactor walks up to the actor
+    # and stops (beckon, handshake, high five, hug), and that is the page's first fall too.
+    kind_copies: dict = field(default_factory=dict)
     out: str = "runs/policy/cpu"
     models: str = ""  # folder with humanoid.xml + skeleton.json ("": public/models)
     iterations: int = 1000
@@ -200,6 +204,7 @@ def load_reference_clips(cfg: PolicyTrainConfig, extra: bool = False) -> list[Cl
     for path in cfg.extra_data if extra else []:
         clips = clips + load_clips(Path(path))
     clips = [hold_last_pose(c, cfg.hold_end) for c in clips] if cfg.hold_end else clips
+    clips = clips + [c for c in clips for _ in range(int(cfg.kind_copies.get(c.kind, 1)) - 1)]
     half = cfg.standing_clips // 2
     clips = clips + synthetic_clips(half, cfg.standing_frames, seed=cfg.seed, motion=0.0) + synthetic_clips(
         cfg.standing_clips - half, cfg.standing_frames, seed=cfg.seed + 1, motion=0.3)
@@ -258,9 +263,12 @@ def load_checkpoint(path: Path, trainer: Trainer, schedule: Schedule) -> None:
 
 
 def init_networks(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
-    """Actor and critic (normalisers included) from another run's checkpoint. Where that run observed the reference at
-    fewer offsets, each new offset's inputs get zero weights (the networks act as before) and the normaliser
-    statistics of the nearest old offset."""
+    """Actor and critic (normalisers included) from another run's checkpoint, or the actor alone from an exported
+    policy (`policy.onnx`, or `policy.onnx#k` for member k of an ensemble; the critic stays fresh: DAgger does not
+    use it). Where that run observed the reference at fewer offsets, each new offset's inputs get zero weights (the
+    networks act as before) and the normaliser statistics of the nearest old offset."""
+    if path.name.split("#")[0].endswith(".onnx"):
+        return _init_actor_from_onnx(trainer, path, spec)
     if not path.is_file():
         raise DataError(f"{path}: no checkpoint to start from (init)")
     ckpt = torch.load(path, weights_only=False, map_location=trainer.cfg.device)
@@ -281,6 +289,31 @@ def init_networks(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
         trainer.runner.alg.load(ckpt, {"actor": True, "critic": True}, strict=True)
     except RuntimeError as e:  # another network size or observation layout
         raise DataError(f"{path}: its networks do not fit this run ({str(e).splitlines()[0]})") from None
+
+
+def _init_actor_from_onnx(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
+    name, _, member = path.name.partition("#")
+    file = path.with_name(name)
+    try:
+        sidecar = json.loads(file.with_suffix(".json").read_text())
+    except (OSError, ValueError) as e:
+        raise DataError(f"{file.with_suffix('.json')}: no readable sidecar beside the policy to start from ({type(e).__name__})") from None
+    if sidecar.get("observation", {}).get("size") != spec.obs_dim:
+        raise DataError(f"{file}: it observes {sidecar.get('observation', {}).get('size')} values, this run {spec.obs_dim}")
+    found = actor_from_onnx(file, int(member) if member else None)
+    actor = trainer.runner.alg.actor
+    norm = actor.obs_normalizer
+    std = torch.as_tensor(found.pop("denominator").copy()) - norm.eps
+    state = actor.state_dict()
+    for k, v in found.items():
+        if k not in state or tuple(state[k].shape) != v.shape:
+            raise DataError(f"{path}: its networks do not fit this run ({k}: {v.shape}, here "
+                            f"{tuple(state[k].shape) if k in state else 'none'})")
+        state[k] = torch.as_tensor(v.copy(), dtype=state[k].dtype)
+    state["obs_normalizer._std"], state["obs_normalizer._var"] = std, std.square()
+    # the statistics the network was fitted under: a large count keeps them where DAgger's updates would move them
+    state["obs_normalizer.count"] = torch.tensor(10_000_000)
+    actor.load_state_dict(state)
 
 
 def _input_map(old: PolicySpec, new: PolicySpec) -> tuple[torch.Tensor, torch.Tensor]:
