@@ -480,7 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--out", default=str(MODELS_DIR), help="where to write policy.onnx + policy.json")
     ep.set_defaults(func=cmd_export_policy)
     en = sub.add_parser("ensemble-policy", help="one policy.onnx + policy.json that averages several exported policies' actions")
-    en.add_argument("members", nargs="+", help="policy.onnx files, each with its policy.json beside it")
+    en.add_argument("members", nargs="+", help="policy.onnx files, each with its policy.json beside it (policy.onnx#k: member k of an ensemble)")
     en.add_argument("--out", default=str(MODELS_DIR), help="where to write policy.onnx + policy.json")
     en.set_defaults(func=cmd_ensemble_policy)
     t = sub.add_parser("export-text", help="export the int8 ONNX text encoder + tokenizer and prompts.json")

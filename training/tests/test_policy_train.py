@@ -207,6 +207,12 @@ def test_a_refitted_run_keeps_its_rounds_student_and_the_two_average_into_one_po
     side = json.loads((tmp_path / "both" / "policy.json").read_text())
     assert side["observation"] == json.loads((run / "policy.json").read_text())["observation"]
     assert side["training"]["members"] == [str(m) for m in members] and side["training"]["iterations"] == 0
+    # a member of an ensemble on its own (policy.onnx#k): the pair's second member beside the first policy again
+    both = tmp_path / "both" / "policy.onnx"
+    assert main(["ensemble-policy", f"{both}#1", str(members[0]), "--out", str(tmp_path / "again")]) == 0
+    np.testing.assert_allclose(act(tmp_path / "again" / "policy.onnx"), (b + a) / 2, atol=1e-5)
+    assert main(["ensemble-policy", f"{both}#2", str(members[0]), "--out", str(tmp_path / "no")]) != 0
+    assert "no member 2" in capsys.readouterr().err and not (tmp_path / "no").exists()
 
     # members that do not observe the same things are refused, in one line, and nothing is written
     other = json.loads((run / "policy.json").read_text())

@@ -69,12 +69,19 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
         raise DataError("an ensemble needs at least two policies")
     sidecars, models = [], []
     for m in members:
+        file, _, k = Path(m).name.partition("#")  # policy.onnx#k: member k of an ensemble, on its own
+        file = Path(m).with_name(file)
         try:
-            sidecars.append(json.loads(Path(m).with_suffix(".json").read_text()))
-            models.append(onnx.load(str(m)))
+            sidecars.append(json.loads(file.with_suffix(".json").read_text()))
+            models.append(onnx.load(str(file)))
             onnx.checker.check_model(models[-1])
         except (OSError, ValueError, DecodeError, onnx.checker.ValidationError) as e:
             raise DataError(f"{m}: not a policy.onnx with a readable policy.json beside it ({type(e).__name__})") from None
+        if k:
+            outputs = {o.name for o in models[-1].graph.output} | {x for n in models[-1].graph.node for x in n.output}
+            if f"m{k}_actions" not in outputs:
+                raise DataError(f"{m}: no member {k} in it")
+            models[-1] = onnx.utils.Extractor(onnx.shape_inference.infer_shapes(models[-1])).extract_model(["obs"], [f"m{k}_actions"])
     interface = [{k: v for k, v in c.items() if k not in ("onnx", "training")} for c in sidecars]
     for m, c in zip(members[1:], interface[1:]):
         if c != interface[0]:
