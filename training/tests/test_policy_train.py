@@ -316,6 +316,8 @@ def test_a_run_starts_from_an_exported_policy_or_one_member_of_an_ensemble(tmp_p
         act(tmp_path / "pair" / "policy.onnx")
     with pytest.raises(DataError, match="no policy member 2"):
         act(tmp_path / "pair" / "policy.onnx#2")
+    with pytest.raises(DataError, match="by its number"):
+        act(tmp_path / "pair" / "policy.onnx#last")
     wide = PolicyTrainConfig(**{**cfg, "ref_offsets": [1, 2, 3, 9]}).policy_spec()
     with pytest.raises(DataError, match="observes"):
         init_networks(Trainer(TrackingEnv(wide, refs, EnvConfig(num_envs=2)), conf.ppo_config()), run / "policy.onnx", wide)

@@ -69,15 +69,14 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
         raise DataError("an ensemble needs at least two policies")
     sidecars, models = [], []
     for m in members:
-        file, _, k = Path(m).name.partition("#")  # policy.onnx#k: member k of an ensemble, on its own
-        file = Path(m).with_name(file)
+        file, k = split_member(Path(m))
         try:
             sidecars.append(json.loads(file.with_suffix(".json").read_text()))
             models.append(onnx.load(str(file)))
             onnx.checker.check_model(models[-1])
         except (OSError, ValueError, DecodeError, onnx.checker.ValidationError) as e:
             raise DataError(f"{m}: not a policy.onnx with a readable policy.json beside it ({type(e).__name__})") from None
-        if k:
+        if k is not None:
             outputs = {o.name for o in models[-1].graph.output} | {x for n in models[-1].graph.node for x in n.output}
             if f"m{k}_actions" not in outputs:
                 raise DataError(f"{m}: no member {k} in it")
@@ -129,6 +128,16 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
     onnx_path.write_bytes(data)
     json_path.write_text(text)
     return onnx_path, json_path
+
+
+def split_member(path: Path) -> tuple[Path, int | None]:
+    """`policy.onnx#k` (member k of an ensemble, on its own) -> (policy.onnx, k); a plain path -> (path, None)."""
+    from ..data.clip import DataError
+
+    name, hash_, k = Path(path).name.partition("#")
+    if hash_ and not k.isdigit():
+        raise DataError(f"{path}: a member is named by its number (policy.onnx#0, #1, ...)")
+    return Path(path).with_name(name), int(k) if hash_ else None
 
 
 def actor_from_onnx(path: Path, member: int | None = None) -> dict[str, np.ndarray]:

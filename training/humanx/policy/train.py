@@ -46,7 +46,7 @@ from ..cli import MODELS_DIR
 from ..data.clip import ARRAYS, Clip, DataError, load_clips
 from .distill import DistillConfig, distill
 from .env import EnvConfig, TrackingEnv
-from .export import actor_from_onnx, export_policy
+from .export import actor_from_onnx, export_policy, split_member
 from .ppo import PPOConfig, Trainer
 from .reference import ReferenceSet, build_reference_set, synthetic_clips
 from .spec import REF_OFFSETS, PolicySpec, load_spec
@@ -267,7 +267,7 @@ def init_networks(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
     policy (`policy.onnx`, or `policy.onnx#k` for member k of an ensemble; the critic stays fresh: DAgger does not
     use it). Where that run observed the reference at fewer offsets, each new offset's inputs get zero weights (the
     networks act as before) and the normaliser statistics of the nearest old offset."""
-    if path.name.split("#")[0].endswith(".onnx"):
+    if split_member(path)[0].suffix == ".onnx":
         return _init_actor_from_onnx(trainer, path, spec)
     if not path.is_file():
         raise DataError(f"{path}: no checkpoint to start from (init)")
@@ -292,15 +292,14 @@ def init_networks(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
 
 
 def _init_actor_from_onnx(trainer: Trainer, path: Path, spec: PolicySpec) -> None:
-    name, _, member = path.name.partition("#")
-    file = path.with_name(name)
+    file, member = split_member(path)
     try:
         sidecar = json.loads(file.with_suffix(".json").read_text())
     except (OSError, ValueError) as e:
         raise DataError(f"{file.with_suffix('.json')}: no readable sidecar beside the policy to start from ({type(e).__name__})") from None
     if sidecar.get("observation", {}).get("size") != spec.obs_dim:
         raise DataError(f"{file}: it observes {sidecar.get('observation', {}).get('size')} values, this run {spec.obs_dim}")
-    found = actor_from_onnx(file, int(member) if member else None)
+    found = actor_from_onnx(file, member)
     actor = trainer.runner.alg.actor
     norm = actor.obs_normalizer
     std = torch.as_tensor(found.pop("denominator").copy()) - norm.eps
