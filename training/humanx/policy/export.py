@@ -77,8 +77,7 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
         except (OSError, ValueError, DecodeError, onnx.checker.ValidationError) as e:
             raise DataError(f"{m}: not a policy.onnx with a readable policy.json beside it ({type(e).__name__})") from None
         if k is not None:
-            outputs = {o.name for o in models[-1].graph.output} | {x for n in models[-1].graph.node for x in n.output}
-            if f"m{k}_actions" not in outputs:
+            if not any(f"m{k}_actions" in n.output for n in models[-1].graph.node):
                 raise DataError(f"{m}: no member {k} in it")
             models[-1] = onnx.utils.Extractor(onnx.shape_inference.infer_shapes(models[-1])).extract_model(["obs"], [f"m{k}_actions"])
     interface = [{k: v for k, v in c.items() if k not in ("onnx", "training")} for c in sidecars]

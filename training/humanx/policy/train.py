@@ -301,8 +301,7 @@ def _init_actor_from_onnx(trainer: Trainer, path: Path, spec: PolicySpec) -> Non
         raise DataError(f"{file}: it observes {sidecar.get('observation', {}).get('size')} values, this run {spec.obs_dim}")
     found = actor_from_onnx(file, member)
     actor = trainer.runner.alg.actor
-    norm = actor.obs_normalizer
-    std = torch.as_tensor(found.pop("denominator").copy()) - norm.eps
+    std = torch.as_tensor(found.pop("denominator").copy()) - actor.obs_normalizer.eps
     state = actor.state_dict()
     for k, v in found.items():
         if k not in state or tuple(state[k].shape) != v.shape:
