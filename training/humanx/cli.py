@@ -435,6 +435,42 @@ def cmd_eval_policy(args: argparse.Namespace) -> None:
     print(f"wrote {out} in {res['meta']['seconds']:.0f} s")
 
 
+def cmd_eval_recovery(args: argparse.Namespace) -> None:
+    from .data.clip import DataError, load_clips
+    from .policy.evaluate import PolicyError, onnx_policy, policy_spec, teacher_actions, LOOKAHEAD, TEACHER
+    from .policy.recovery import RecoveryBudget, offset_recovery
+    from .policy.spec import load_spec
+
+    xml = Path(args.models) / "humanoid.xml"
+    if not xml.is_file():
+        raise UserError(f"{xml}: no such file (run `humanx body` first)")
+    if not args.radii or min(args.radii) <= 0 or args.directions < 1 or args.seconds <= 0 or args.windows < 1:
+        raise UserError("--radii must be > 0, --directions and --windows >= 1, --seconds > 0")
+    budget = RecoveryBudget(radii=tuple(args.radii), directions=args.directions, seconds=args.seconds,
+                            windows=args.windows)
+    who = {} if args.no_policy else {f"policy {_rel(args.policy)}": Path(args.policy)}
+    who |= {TEACHER: None} if args.teacher else {}
+    who |= {LOOKAHEAD: None} if args.lookahead else {}
+    if not who:
+        raise UserError("nothing to run (--no-policy without --teacher or --lookahead)")
+    try:
+        clips = load_clips(Path(args.test))
+        print("controller | off by (m) | recovered | fell | median end distance (m)")
+        for name, path in who.items():
+            if path is None:
+                spec, make_act = load_spec(xml), teacher_actions(name)
+            else:
+                spec = policy_spec(xml, path)
+                act = onnx_policy(path, spec)
+                make_act = lambda env, act=act: act
+            res = offset_recovery(spec, clips, make_act, budget, log=lambda m: None)
+            for r in res["rows"]:
+                print(f"{name} | {r['radius_m']:g} | {r['recovered']:.0%} | {r['fell']:.0%} | {r['median_final_m']:.2f}")
+    except (DataError, PolicyError, ValueError) as e:
+        raise UserError(str(e)) from None
+    print(f"({res['windows']} still windows of {args.seconds:g} s from {_rel(args.test)}, {args.directions} directions each)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="humanx", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -568,6 +604,19 @@ def _add_eval_parsers(sub) -> None:
     ep.add_argument("--doc", default="docs/results.md", help="also put the table between this file's "
                    "<!-- policy-eval:start/end --> markers ('' = don't)")
     ep.set_defaults(func=cmd_eval_policy)
+    er = sub.add_parser("eval-recovery", help="the policy started off a still reference (0.1-0.3 m): does it step "
+                        "back or walk off? (policy/recovery.py)")
+    er.add_argument("--test", default="data/procedural/test.npz", help="clip archive (with joint angles)")
+    er.add_argument("--models", default=str(MODELS_DIR), help="folder with humanoid.xml and skeleton.json")
+    er.add_argument("--policy", default=str(MODELS_DIR / "policy.onnx"))
+    er.add_argument("--no-policy", action="store_true", help="only the teachers")
+    er.add_argument("--teacher", action="store_true", help="also the balance teacher")
+    er.add_argument("--lookahead", action="store_true", help="also the look-ahead teacher (~34x slower)")
+    er.add_argument("--radii", type=float, nargs="+", default=[0.1, 0.2, 0.3], help="metres off the reference")
+    er.add_argument("--directions", type=int, default=4, help="directions per radius, around the reference's heading")
+    er.add_argument("--seconds", type=float, default=3.0, help="how long each window stands and each run lasts")
+    er.add_argument("--windows", type=int, default=24, help="still windows, at most one per clip")
+    er.set_defaults(func=cmd_eval_recovery)
 
 
 def _add_planner_parsers(sub) -> None:

@@ -53,6 +53,12 @@ class EnvConfig:
     # False: the actor's mocap geoms collide with nothing, as in the paper's evaluation (where IV would otherwise
     # be about 0 by construction). Training with them on teaches recoveries from shoves that evaluation never gives.
     actor_collisions: bool = True
+    # A share of training episodes starts with the body displaced from its reference: moved over the floor by up to
+    # `start_offset` m and turned by up to `start_yaw` rad about its pelvis. Started on the reference, a student never
+    # learns to step back to a still one, and in the page a body 0.2 m off a standing reference walked off and fell.
+    start_offset_prob: float = 0.0
+    start_offset: float = 0.0  # m
+    start_yaw: float = 0.0  # rad
     seed: int = 0
 
 
@@ -173,7 +179,13 @@ class TrackingEnv:
             other = np.where(other == self.clip[env], (other + 1) % refs.clips, other)
         frames = refs.starts[other] + (self.rng.random(len(env)) * refs.lengths[other]).astype(int)
         self.mismatch[env] = np.where(mm, frames, -1)
-        self._begin(env)
+        shift = np.zeros((len(env), 3))
+        moved = self.rng.random(len(env)) < cfg.start_offset_prob
+        if moved.any():
+            k, ang = int(moved.sum()), self.rng.uniform(-np.pi, np.pi, int(moved.sum()))
+            r = cfg.start_offset * np.sqrt(self.rng.random(k))  # uniform over the disc
+            shift[moved] = np.stack([r * np.cos(ang), r * np.sin(ang), self.rng.uniform(-1, 1, k) * cfg.start_yaw], 1)
+        self._begin(env, shift)
 
     def set_references(self, refs: ReferenceSet) -> None:
         """Track another reference set from now on; every episode restarts."""
@@ -181,8 +193,9 @@ class TrackingEnv:
         self.transitions = []
         self.reset(np.arange(self.cfg.num_envs))
 
-    def start_at(self, clips: np.ndarray) -> None:
-        """Evaluation: env i restarts at the first frame of clip clips[i], y_real from that clip (no mismatch)."""
+    def start_at(self, clips: np.ndarray, shift: np.ndarray | None = None) -> None:
+        """Evaluation: env i restarts at the first frame of clip clips[i], y_real from that clip (no mismatch);
+        `shift` (N, 3): each body moved from its reference by (dx, dy) m over the floor and turned by dyaw rad."""
         clips = np.asarray(clips, dtype=int)
         if clips.shape != (self.cfg.num_envs,) or clips.min() < 0 or clips.max() >= self.refs.clips:
             raise ValueError(f"start_at: need one clip index in [0, {self.refs.clips}) per env ({self.cfg.num_envs})")
@@ -191,10 +204,11 @@ class TrackingEnv:
         self.frame[env] = self.start[env] = self.refs.starts[clips]
         self.steps[env] = 0
         self.mismatch[env] = -1
-        self._begin(env)
+        self._begin(env, shift)
 
-    def _begin(self, env: np.ndarray) -> None:
-        """Put envs at their chosen clip/frame: the reference state, y_real history, features."""
+    def _begin(self, env: np.ndarray, shift: np.ndarray | None = None) -> None:
+        """Put envs at their chosen clip/frame: the reference state (moved by `shift`, (len(env), 3): dx, dy, dyaw),
+        y_real history, features."""
         refs, a = self.refs, self.spec.actor_window
         for k in range(a):
             self.real_hist[env, k] = self._real_actor(env, self._clip_frame(env, k - a + 1))
@@ -203,6 +217,11 @@ class TrackingEnv:
             mujoco.mj_resetData(self.model, d)
             d.qpos[:] = refs.qpos[self.frame[i]]
             d.qvel[:] = refs.qvel[self.frame[i]]
+            if shift is not None and np.any(shift[k]):
+                turn = Rotation.from_rotvec([0.0, 0.0, shift[k, 2]])
+                d.qpos[:2] += shift[k, :2]
+                d.qpos[3:7] = (turn * Rotation.from_quat(d.qpos[[4, 5, 6, 3]])).as_quat()[[3, 0, 1, 2]]
+                d.qvel[:3] = turn.apply(d.qvel[:3])  # the free joint's linear velocity is in the world frame
         self._set_actor(env, self.real_hist[env, -1])
         for i in env:
             mujoco.mj_forward(self.model, self.datas[i])

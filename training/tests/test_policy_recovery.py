@@ -1,0 +1,95 @@
+"""Episodes started off their reference (EnvConfig.start_offset*, TrackingEnv.start_at's shift) and the recovery
+check built on them (policy/recovery.py)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from humanx.cli import MODELS_DIR
+from humanx.data.clip import REACTOR
+from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.evaluate import TEACHER, teacher_actions
+from humanx.policy.recovery import RecoveryBudget, offset_recovery, still_windows
+from humanx.policy.reference import build_reference_set, synthetic_clips
+from humanx.policy.spec import load_spec
+
+XML = MODELS_DIR / "humanoid.xml"
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return load_spec(XML)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return mujoco.MjModel.from_xml_path(str(XML))
+
+
+@pytest.fixture(scope="module")
+def refs(model, spec):
+    return build_reference_set(model, spec, synthetic_clips(2, 60, seed=3))
+
+
+def _yaw(rot):
+    return np.arctan2(rot[1, 0], rot[0, 0])
+
+
+def test_a_share_of_training_episodes_starts_moved_and_turned_about_the_pelvis(spec, refs):
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=24, start_offset_prob=1.0, start_offset=0.3, start_yaw=0.3, seed=2))
+    off, turn = [], []
+    for i, d in enumerate(env.datas):
+        ref = refs.pos[env.frame[i], 0]
+        off.append(np.linalg.norm(d.xpos[env.pelvis, :2] - ref[:2]))
+        assert d.xpos[env.pelvis, 2] == pytest.approx(ref[2], abs=1e-9)  # turned about the vertical only
+        turn.append(abs(np.angle(np.exp(1j * (_yaw(d.xmat[env.pelvis].reshape(3, 3)) - _yaw(refs.rot[env.frame[i], 0]))))))
+    assert 0 < min(off) and max(off) <= 0.3 + 1e-9 and np.median(off) > 0.1
+    assert max(turn) <= 0.3 + 1e-9 and np.median(turn) > 0.05
+    still = TrackingEnv(spec, refs, EnvConfig(num_envs=8, seed=2))  # the default: on the reference
+    assert max(np.linalg.norm(d.xpos[still.pelvis] - refs.pos[still.frame[i], 0]) for i, d in enumerate(still.datas)) < 1e-9
+
+
+def test_start_at_moves_each_body_by_its_shift_and_turns_it_with_its_velocity(spec, refs):
+    qvel = refs.qvel.copy()
+    qvel[refs.starts[1], :3] = [0.3, 0.1, 0.05]  # the synthetic reactor stands: give its start a velocity to turn
+    refs = dataclasses.replace(refs, qvel=qvel)
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=2, auto_reset=False))
+    env.start_at(np.array([0, 1]))
+    head, v0 = env.body_ids[spec.joint_names.index("head")], [d.qvel[:3].copy() for d in env.datas]
+    before = [(d.xpos[env.pelvis].copy(), d.xpos[head].copy()) for d in env.datas]
+    env.start_at(np.array([0, 1]), np.array([[0.2, -0.1, 0.0], [0.0, 0.0, np.pi / 2]]))
+    (p0, _), (p1, h1) = before
+    d0, d1 = env.datas
+    assert np.allclose(d0.xpos[env.pelvis] - p0, [0.2, -0.1, 0.0], atol=1e-9)
+    assert np.allclose(d1.xpos[env.pelvis], p1, atol=1e-9)
+    r = h1 - p1  # a quarter turn about the pelvis: (x, y) -> (-y, x)
+    assert np.allclose(d1.xpos[head] - d1.xpos[env.pelvis], [-r[1], r[0], r[2]], atol=1e-9)
+    assert np.allclose(d1.qvel[:3], [-v0[1][1], v0[1][0], v0[1][2]], atol=1e-9)
+
+
+def test_still_windows_are_cut_where_the_reactor_stands():
+    walks_then_stands, walks = synthetic_clips(2, 120, seed=1, motion=0.0)
+    walk = np.minimum(np.arange(120), 60)[:, None] / 30.0  # 1 m/s for 2 s, then still
+    walks_then_stands.positions[:, REACTOR, :, 0] += walk
+    walks.positions[:, REACTOR, :, 0] += np.arange(120)[:, None] / 30.0
+    found = still_windows([walks_then_stands, walks], 31, 30.0, 0.05, 5)
+    assert len(found) == 1 and found[0].frames == 31
+    assert found[0].meta["from_frame"] >= 59
+    assert np.allclose(found[0].angles, walks_then_stands.angles[found[0].meta["from_frame"]:][:31])
+
+
+def test_recovery_tells_a_controller_that_stands_from_one_that_falls(spec):
+    clips = synthetic_clips(2, 60, seed=5, motion=0.0)
+    budget = RecoveryBudget(radii=(0.03,), directions=2, seconds=1.5, windows=2)
+    stands = offset_recovery(spec, clips, teacher_actions(TEACHER), budget, log=lambda m: None)
+    rng = np.random.default_rng(0)
+    flails = offset_recovery(spec, clips, lambda env: (lambda obs: 4.0 * rng.standard_normal((len(obs), 63))),
+                             budget, log=lambda m: None)
+    (s,), (f,) = stands["rows"], flails["rows"]
+    assert s["runs"] == f["runs"] == 4
+    assert s["recovered"] == 1.0 and s["fell"] == 0.0 and s["median_final_m"] < 0.1
+    assert f["fell"] == 1.0 and f["recovered"] == 0.0
