@@ -251,7 +251,7 @@ def cmd_train_policy(args: argparse.Namespace) -> None:
 
     try:
         cfg = PolicyTrainConfig.load(Path(args.config) if args.config else CONFIGS / "cpu.json")
-        for key in ("data", "out", "iterations", "max_clips", "num_envs"):
+        for key in ("data", "out", "iterations", "max_clips", "num_envs", "init"):
             if getattr(args, key) is not None:
                 setattr(cfg, key, getattr(args, key))
         if cfg.iterations < (0 if cfg.distill else 1) or cfg.num_envs < 1:
@@ -444,8 +444,8 @@ def cmd_eval_recovery(args: argparse.Namespace) -> None:
     xml = Path(args.models) / "humanoid.xml"
     if not xml.is_file():
         raise UserError(f"{xml}: no such file (run `humanx body` first)")
-    if not args.radii or min(args.radii) <= 0 or args.directions < 1 or args.seconds <= 0 or args.windows < 1:
-        raise UserError("--radii must be > 0, --directions and --windows >= 1, --seconds > 0")
+    if not args.radii or min(args.radii) < 0 or args.directions < 1 or args.seconds <= 0 or args.windows < 1:
+        raise UserError("--radii must be >= 0, --directions and --windows >= 1, --seconds > 0")
     budget = RecoveryBudget(radii=tuple(args.radii), directions=args.directions, seconds=args.seconds,
                             windows=args.windows)
     who = {} if args.no_policy else {f"policy {_rel(args.policy)}": Path(args.policy)}
@@ -496,6 +496,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "for a GPU machine)")
     tp.add_argument("--data", help="clip archive with joint angles (overrides the config)")
     tp.add_argument("--out", help="run folder: checkpoint.pt, log.csv, curves.png, policy.onnx/json (overrides)")
+    tp.add_argument("--init", help="start the actor from this checkpoint.pt or exported policy.onnx (policy.onnx#k: "
+                    "member k of an ensemble; overrides the config's init)")
     tp.add_argument("--iterations", type=int, help="total PPO iterations (overrides; with --resume: run on to this)")
     tp.add_argument("--max-clips", type=int, help="use the first N clips (overrides; 0 = all)")
     tp.add_argument("--num-envs", type=int, help="parallel environments (overrides)")
@@ -612,7 +614,7 @@ def _add_eval_parsers(sub) -> None:
     er.add_argument("--no-policy", action="store_true", help="only the teachers")
     er.add_argument("--teacher", action="store_true", help="also the balance teacher")
     er.add_argument("--lookahead", action="store_true", help="also the look-ahead teacher (~34x slower)")
-    er.add_argument("--radii", type=float, nargs="+", default=[0.1, 0.2, 0.3], help="metres off the reference")
+    er.add_argument("--radii", type=float, nargs="+", default=[0.0, 0.1, 0.2, 0.3], help="metres off the reference (0: started on it, the windows' own difficulty)")
     er.add_argument("--directions", type=int, default=4, help="directions per radius, around the reference's heading")
     er.add_argument("--seconds", type=float, default=3.0, help="how long each window stands and each run lasts")
     er.add_argument("--windows", type=int, default=24, help="still windows, at most one per clip")

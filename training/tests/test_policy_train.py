@@ -243,10 +243,10 @@ def test_a_run_can_start_from_another_runs_networks_and_label_with_the_look_ahea
     moving = [k for k in first if "normalizer" not in k]  # the normaliser takes in the new round's observations
     assert moving and all(torch.equal(first[k], second[k]) for k in moving)
 
-    cfg.update(out=str(tmp_path / "third"), init=str(tmp_path / "nope.pt"))
+    cfg.update(out=str(tmp_path / "third"))  # the config names the first run; --init overrides it
     (tmp_path / "third.json").write_text(json.dumps(cfg))
     capsys.readouterr()
-    assert main(["train-policy", "--config", str(tmp_path / "third.json"), "--no-progress"]) != 0
+    assert main(["train-policy", "--config", str(tmp_path / "third.json"), "--init", str(tmp_path / "nope.pt"), "--no-progress"]) != 0
     assert "nope.pt: no checkpoint to start from" in capsys.readouterr().err
 
 

@@ -3,8 +3,9 @@
 In the page, the reactor's body ends up some centimetres off a standing reference all the time (after a stand-up, a
 shuffle of the plan, a nudge), and the planner's history follows the body only beyond a deadband. Traced in a
 recording (docs/policy/README.md, "Off a still reference"): a student started 0.2 m off a standing reference walked
-off and fell in 5 of 6 cases, while the look-ahead teacher was back on it within 0.7 s. The test clips start every
-episode on its reference, so Tab. 8 does not see this.
+off and fell in 5 of 6 cases, while the look-ahead teacher was back on it within 0.7 s (on the test clips' standing
+windows it falls too). The test clips start every episode on its reference, so Tab. 8 does not see this. Radius 0
+is the windows' own difficulty.
 
 Here: windows of test clips where the reactor's reference stands (its pelvis moves less than `still_speed` m/s on
 average, held for `seconds`), each started with the body moved `radius` m off its reference in `directions`
@@ -97,5 +98,7 @@ def offset_recovery(spec: PolicySpec, clips: list[Clip], make_act: MakeAct, budg
                      "fell": float(fell[m].mean()), "median_final_m": float(np.median(final[m]))})
     log(f"{len(windows)} still windows of {budget.seconds:g} s x {len(budget.radii)} radii x {budget.directions} "
         f"directions ({time.perf_counter() - t0:.0f} s)")
-    return {"windows": len(windows), "kinds": sorted({w.kind for w in windows}), "rows": rows}
+    per_run = [{"window": w, "kind": windows[w].kind, "radius_m": r, "direction": k, "fell": bool(fell[i]),
+                "final_m": float(final[i])} for i, (w, r, k) in enumerate(runs)]
+    return {"windows": len(windows), "kinds": sorted({w.kind for w in windows}), "rows": rows, "per_run": per_run}
 
