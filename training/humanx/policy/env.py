@@ -180,8 +180,8 @@ class TrackingEnv:
         frames = refs.starts[other] + (self.rng.random(len(env)) * refs.lengths[other]).astype(int)
         self.mismatch[env] = np.where(mm, frames, -1)
         shift = np.zeros((len(env), 3))
-        moved = self.rng.random(len(env)) < cfg.start_offset_prob
-        if moved.any():
+        if cfg.start_offset_prob > 0:  # drawn only then: configs without it keep their random streams
+            moved = self.rng.random(len(env)) < cfg.start_offset_prob
             k, ang = int(moved.sum()), self.rng.uniform(-np.pi, np.pi, int(moved.sum()))
             r = cfg.start_offset * np.sqrt(self.rng.random(k))  # uniform over the disc
             shift[moved] = np.stack([r * np.cos(ang), r * np.sin(ang), self.rng.uniform(-1, 1, k) * cfg.start_yaw], 1)
