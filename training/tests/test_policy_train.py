@@ -321,3 +321,9 @@ def test_a_run_starts_from_an_exported_policy_or_one_member_of_an_ensemble(tmp_p
     wide = PolicyTrainConfig(**{**cfg, "ref_offsets": [1, 2, 3, 9]}).policy_spec()
     with pytest.raises(DataError, match="observes"):
         init_networks(Trainer(TrackingEnv(wide, refs, EnvConfig(num_envs=2)), conf.ppo_config()), run / "policy.onnx", wide)
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.json")), ids=lambda p: p.name)
+def test_every_shipped_config_loads_and_builds_its_env_config(path):
+    cfg = PolicyTrainConfig.load(path)  # an unknown key (a typo) is refused here or by EnvConfig below
+    assert cfg.env_config().num_envs == cfg.num_envs
