@@ -437,9 +437,8 @@ def cmd_eval_policy(args: argparse.Namespace) -> None:
 
 def cmd_eval_recovery(args: argparse.Namespace) -> None:
     from .data.clip import DataError, load_clips
-    from .policy.evaluate import PolicyError, onnx_policy, policy_spec, teacher_actions, LOOKAHEAD, TEACHER
+    from .policy.evaluate import LOOKAHEAD, TEACHER, PolicyError, controller
     from .policy.recovery import RecoveryBudget, offset_recovery
-    from .policy.spec import load_spec
 
     xml = Path(args.models) / "humanoid.xml"
     if not xml.is_file():
@@ -457,12 +456,7 @@ def cmd_eval_recovery(args: argparse.Namespace) -> None:
         clips = load_clips(Path(args.test))
         print("controller | off by (m) | recovered | fell | median end distance (m)")
         for name, path in who.items():
-            if path is None:
-                spec, make_act = load_spec(xml), teacher_actions(name)
-            else:
-                spec = policy_spec(xml, path)
-                act = onnx_policy(path, spec)
-                make_act = lambda env, act=act: act
+            spec, make_act = controller(name, path, xml)
             res = offset_recovery(spec, clips, make_act, budget, log=lambda m: None)
             for r in res["rows"]:
                 print(f"{name} | {r['radius_m']:g} | {r['recovered']:.0%} | {r['fell']:.0%} | {r['median_final_m']:.2f}")

@@ -20,18 +20,7 @@ from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.reference import build_reference_set, qpos_from_page, synthetic_clips
 from humanx.policy.spec import load_spec, spec_to_json
 
-XML = MODELS_DIR / "humanoid.xml"
 SKELETON = json.loads((MODELS_DIR / "skeleton.json").read_text())
-
-
-@pytest.fixture(scope="module")
-def spec():
-    return load_spec(XML)
-
-
-@pytest.fixture(scope="module")
-def model():
-    return mujoco.MjModel.from_xml_path(str(XML))
 
 
 @pytest.fixture(scope="module")

@@ -5,29 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 
-import mujoco
 import numpy as np
 import pytest
 
-from humanx.cli import MODELS_DIR
 from humanx.data.clip import REACTOR
 from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import TEACHER, teacher_actions
 from humanx.policy.recovery import RecoveryBudget, offset_recovery, still_windows
 from humanx.policy.reference import build_reference_set, synthetic_clips
-from humanx.policy.spec import load_spec
-
-XML = MODELS_DIR / "humanoid.xml"
-
-
-@pytest.fixture(scope="module")
-def spec():
-    return load_spec(XML)
-
-
-@pytest.fixture(scope="module")
-def model():
-    return mujoco.MjModel.from_xml_path(str(XML))
 
 
 @pytest.fixture(scope="module")
@@ -93,3 +78,17 @@ def test_recovery_tells_a_controller_that_stands_from_one_that_falls(spec):
     assert s["runs"] == f["runs"] == 4
     assert s["recovered"] == 1.0 and s["fell"] == 0.0 and s["median_final_m"] < 0.1
     assert f["fell"] == 1.0 and f["recovered"] == 0.0
+
+
+def test_eval_recovery_prints_a_row_per_radius_and_refuses_bad_input_in_one_line(tmp_path, capsys):
+    from humanx.cli import main
+    from humanx.data.clip import save_clips
+
+    save_clips(tmp_path / "still.npz", synthetic_clips(1, 60, seed=5, motion=0.0))
+    args = ["eval-recovery", "--test", str(tmp_path / "still.npz"), "--no-policy", "--teacher", "--directions", "1",
+            "--seconds", "1", "--windows", "1"]
+    assert main(args + ["--radii", "0", "0.03"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith(TEACHER)]
+    assert [r.split(" | ")[1:3] for r in rows] == [["0", "100%"], ["0.03", "100%"]]
+    assert main(args + ["--radii", "-0.1"]) != 0
+    assert "--radii must be >= 0" in capsys.readouterr().err

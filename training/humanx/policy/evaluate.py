@@ -176,14 +176,25 @@ def teacher_actions(name: str) -> MakeAct:
     return make
 
 
+def controller(name: str, path: Path | None, xml: Path) -> tuple[PolicySpec, MakeAct]:
+    """A row's spec and actions, made per batch of envs: a teacher row by its name, the PD tracker (no path: zero
+    residuals on the PD targets) or a policy.onnx with its sidecar."""
+    if name in (TEACHER, LOOKAHEAD):
+        return load_spec(xml), teacher_actions(name)
+    spec = load_spec(xml) if path is None else policy_spec(xml, Path(path))
+    act = zero_actions(spec) if path is None else onnx_policy(Path(path), spec)
+    return spec, lambda env: act
+
+
 # --- rollouts ------------------------------------------------------------------------------
 
 
 def rollout(spec: PolicySpec, refs: ReferenceSet, make_act: MakeAct, assist: float, envs: int,
-            actor_collisions: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
+            actor_collisions: bool = False, shifts: np.ndarray | None = None) -> tuple[list[np.ndarray], np.ndarray]:
     """Every clip of refs tracked from its first frame to its end -> joint positions (T_c, 22, 3) per clip (MuJoCo
     world; frame 0 the start state) and whether MuJoCo reported an unstable step (bad qacc) in each.
-    `make_act` gives the actions for each batch's env (a policy ignores the env: `lambda env: act`)."""
+    `make_act` gives the actions for each batch's env (a policy ignores the env: `lambda env: act`).
+    `shifts` (clips, 3): each clip's body started that far off its reference (`TrackingEnv.start_at`)."""
     order = np.argsort(refs.lengths, kind="stable")
     trajs: list[np.ndarray | None] = [None] * refs.clips
     unstable = np.zeros(refs.clips, bool)
@@ -191,7 +202,7 @@ def rollout(spec: PolicySpec, refs: ReferenceSet, make_act: MakeAct, assist: flo
         batch = order[b : b + envs]
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=len(batch), assist=assist, actor_noise=0.0, mismatch_prob=0.0,
                                                 auto_reset=False, actor_collisions=actor_collisions))
-        env.start_at(batch)
+        env.start_at(batch, None if shifts is None else shifts[batch])
         act = make_act(env)
         length = int(refs.lengths[batch].max())
         pos = np.empty((len(batch), length) + refs.pos.shape[1:])
@@ -343,12 +354,7 @@ def evaluate_policies(test_path: Path, xml: Path, methods: dict[str, Path | None
             log(f"{name}: not available (no {shown(path)})")
             continue
         t1 = time.perf_counter()
-        spec = base if path is None else policy_spec(xml, Path(path))
-        if name in (TEACHER, LOOKAHEAD):
-            make_act = teacher_actions(name)
-        else:
-            act = zero_actions(spec) if path is None else onnx_policy(Path(path), spec)
-            make_act = lambda env: act  # used within this iteration only
+        spec, make_act = controller(name, path, xml)
         trajs, unstable = rollout(spec, refs, make_act, assist, budget.envs)
         per_clip = score(trajs, unstable, refs, clips, spec, env_cfg, budget, head, feasibility)
         seconds = time.perf_counter() - t1

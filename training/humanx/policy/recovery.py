@@ -22,8 +22,7 @@ import mujoco
 import numpy as np
 
 from ..data.clip import ARRAYS, REACTOR, Clip
-from .env import EnvConfig, TrackingEnv
-from .evaluate import MakeAct
+from .evaluate import MakeAct, rollout
 from .reference import build_reference_set
 from .spec import FALL_HEAD_FRAC, PolicySpec
 
@@ -66,31 +65,18 @@ def offset_recovery(spec: PolicySpec, clips: list[Clip], make_act: MakeAct, budg
     windows = still_windows(clips, frames, spec.fps, budget.still_speed, budget.windows)
     if not windows:
         raise ValueError(f"no reference stands still for {budget.seconds:g} s in these clips")
-    model = mujoco.MjModel.from_xml_path(spec.xml_path)
-    refs = build_reference_set(model, spec, windows)
-    # every (window, radius, direction); the direction is taken around each reference's own heading
+    # every (window, radius, direction), each run a reference of its own; the direction is taken around the
+    # reference's own heading
     runs = [(w, r, k) for w in range(len(windows)) for r in budget.radii for k in range(budget.directions)]
+    refs = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, [windows[w] for w, _, _ in runs])
     fwd = refs.rot[refs.starts, 0, :, 0]  # the pelvis's body x axis is the person's forward
-    heading = np.arctan2(fwd[:, 1], fwd[:, 0])
-    fall = FALL_HEAD_FRAC * spec.height
-    head = spec.joint_names.index("head")
-    final, fell = np.empty(len(runs)), np.empty(len(runs), bool)
-    for b in range(0, len(runs), budget.envs):
-        batch = runs[b : b + budget.envs]
-        env = TrackingEnv(spec, refs, EnvConfig(num_envs=len(batch), assist=0.0, actor_noise=0.0, mismatch_prob=0.0,
-                                                auto_reset=False, actor_collisions=False))
-        ang = np.array([heading[w] + 2 * np.pi * k / budget.directions for w, _, k in batch])
-        rad = np.array([r for _, r, _ in batch])
-        env.start_at(np.array([w for w, _, _ in batch]), np.stack([rad * np.cos(ang), rad * np.sin(ang), 0 * rad], 1))
-        act, obs, down = make_act(env), env.observe(), np.zeros(len(batch), bool)
-        for _ in range(1, frames):
-            obs = env.step(act(obs))[0]
-            env.transitions.clear()
-            down |= np.array([d.xpos[env.body_ids[head], 2] < fall for d in env.datas])
-        ref_end = refs.pos[refs.starts[[w for w, _, _ in batch]] + frames - 1, 0, :2]
-        final[b : b + len(batch)] = np.linalg.norm(np.stack([d.xpos[env.pelvis, :2] for d in env.datas]) - ref_end, axis=1)
-        fell[b : b + len(batch)] = down
+    ang = np.arctan2(fwd[:, 1], fwd[:, 0]) + np.array([2 * np.pi * k / budget.directions for _, _, k in runs])
     radius = np.array([r for _, r, _ in runs])
+    shifts = np.stack([radius * np.cos(ang), radius * np.sin(ang), np.zeros(len(runs))], 1)
+    trajs, _ = rollout(spec, refs, make_act, 0.0, budget.envs, shifts=shifts)
+    head = spec.joint_names.index("head")
+    fell = np.array([t[:, head, 2].min() < FALL_HEAD_FRAC * spec.height for t in trajs])
+    final = np.linalg.norm(np.stack([t[-1, 0, :2] for t in trajs]) - refs.pos[refs.starts + refs.lengths - 1, 0, :2], axis=1)
     rows = []
     for r in budget.radii:
         m = radius == r
