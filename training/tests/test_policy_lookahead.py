@@ -12,6 +12,7 @@ from humanx.data.procedural import generate_clip
 from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import clip_metrics
 from humanx.policy.lookahead import LookaheadConfig, LookaheadTeacher
+from humanx.policy.recovery import still_windows
 from humanx.policy.reference import build_reference_set, synthetic_clips
 from humanx.policy.spec import load_spec
 from humanx.policy.teacher import BalanceTeacher
@@ -62,3 +63,24 @@ def test_the_look_ahead_keeps_up_with_a_walk_to_a_handshake_that_the_balance_tea
     assert not plain["success"], "the balance teacher tracks this clip: it proves nothing, take another seed"
     ahead = track(env := make_env([clip], n=1), LookaheadTeacher(env))
     assert ahead["success"], ahead
+
+
+def test_a_cost_on_the_speed_left_at_the_horizon_keeps_the_look_ahead_from_overshooting_a_still_reference():
+    """Started 0.1 m in front of a standing reference, the look-ahead that scores only the distance steps back
+    towards it, overshoots and walks off backwards until it falls; the roll-outs' end speed counted, it stands."""
+    window = still_windows([generate_clip("idle", 2)], 91, SPEC.fps, 0.05, 1)
+    assert window, "this clip no longer stands still for 3 s: take another seed"
+    heads = {}
+    for end_speed_cost in (0.0, 5.0):
+        env = make_env(window, n=1)
+        fwd = env.refs.rot[0, 0, :, 0]  # the pelvis's x axis: the person's forward
+        env.start_at(np.array([0]), 0.1 * np.array([[fwd[0], fwd[1], 0.0]]) / np.linalg.norm(fwd[:2]))
+        teacher = LookaheadTeacher(env, cfg=LookaheadConfig(end_speed_cost=end_speed_cost))
+        low = np.inf
+        for _ in range(90):
+            env.step(teacher.actions())
+            low = min(low, env.datas[0].xpos[env.body_ids][env.head, 2])
+        heads[end_speed_cost] = low
+    fall = env.cfg.fall_head_frac * SPEC.height
+    assert heads[0.0] < fall, "the plain look-ahead stands here: the test proves nothing, take another seed"
+    assert heads[5.0] > fall, heads

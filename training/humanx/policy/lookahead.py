@@ -41,6 +41,9 @@ class LookaheadConfig:
     # candidate shifts in units of the steps: (along the walk, to its left); the first, no shift, wins ties
     candidates: tuple = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1), (2, 0), (-2, 0))
     fall_cost: float = 10.0  # m per remaining step of the horizon, for a roll-out whose head goes below the fall line
+    # m per m/s of the pelvis's ground velocity off the reference's at the horizon's end: a roll-out that ends near
+    # the reference but still moving overshoots after it (0: off, as before session 26)
+    end_speed_cost: float = 5.0
 
 
 class LookaheadTeacher:
@@ -91,6 +94,9 @@ class LookaheadTeacher:
             fell = alive & (pos[:, sim.head, 2] < self.fall_line)
             cost += np.where(alive, err, 0.0) + np.where(fell, cfg.fall_cost * (horizon - h), 0.0)
             alive &= ~fell
+        if cfg.end_speed_cost:
+            dv = np.stack([d.qvel[:2] for d in sim.datas]) - env.refs.qvel[sim.frame, :2]
+            cost += np.where(alive, cfg.end_speed_cost * np.linalg.norm(dv, axis=1), 0.0)
         cost[0] -= 1e-6
         return shifts[int(np.argmin(cost))]
 
