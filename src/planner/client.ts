@@ -17,7 +17,7 @@
 import type { PhysicsState } from '../core/protocol';
 import type { Skeleton } from '../core/skeleton';
 import { blendPlans, type TimedReference } from './blend';
-import { trustPlan } from './history';
+import { alignHistory, trustPlan } from './history';
 import type { Backend, FromPlanner, ToPlanner } from './protocol';
 import { parseSidecarText, type PlannerSidecar, SidecarError } from './sidecar';
 import { FileError, fetchOrFail } from '../core/errors';
@@ -81,6 +81,8 @@ export interface PlannerSettings {
   enabled: boolean;
   /** m: the reactor's history is its own plan, moved to where the simulated body is once that is further than this from the plan's (history.ts); 0: the simulated body as it is */
   historyDeadband: number;
+  /** the plan-built history frames all moved by the latest frame's shift, so that the body's drift off a plan is not read as motion (history.ts alignHistory) */
+  historyOneShift: boolean;
 }
 
 /** One plan as the reactor follows it. */
@@ -157,6 +159,8 @@ export class PlannerClient {
   private spare: { worker: WorkerLike; ready: Extract<FromPlanner, { type: 'ready' }> | null } | null = null;
   private readonly frame: number;
   private readonly history: Float32Array;
+  /** each history frame's ground shift off its plan (x, z; NaN: the body itself), history.ts */
+  private readonly shifts: Float32Array;
   private filled = 0;
   private lastStep = -1;
   private lastReset = -1;
@@ -181,11 +185,12 @@ export class PlannerClient {
 
   constructor(private readonly opts: PlannerClientOptions) {
     const sc = (this.sidecar = opts.sidecar), skel = opts.skeleton;
-    this.settings = { stride: sc.strideDefault, fade: 5, planTimeoutMs: 3000, silenceTimeoutMs: 600, enabled: true, historyDeadband: 0.1, ...opts.settings };
+    this.settings = { stride: sc.strideDefault, fade: 5, planTimeoutMs: 3000, silenceTimeoutMs: 600, enabled: true, historyDeadband: 0.1, historyOneShift: true, ...opts.settings };
     this.steps = sc.steps;
     this.stride = this.settings.stride;
     this.frame = 2 * skel.nJoints * 3;
     this.history = new Float32Array(sc.history * this.frame);
+    this.shifts = new Float32Array(2 * sc.history).fill(NaN);
     this.size = 7 + skel.nHinges;
     this.current = new Float64Array(this.size);
     this.start();
@@ -302,11 +307,21 @@ export class PlannerClient {
     frame.set(s.reactorJoints, sidecar.people.reactor * J3);
     if (!frame.every(Number.isFinite)) return;
     const planned = this.plannedReactor(s.simTime);
-    if (planned) this.simWeight = trustPlan(frame.subarray(sidecar.people.reactor * J3, (sidecar.people.reactor + 1) * J3), planned, this.settings.historyDeadband);
-    else this.simWeight = 1;
+    const r = sidecar.people.reactor * J3;
+    let sx = NaN, sz = NaN;
+    if (planned) {
+      this.simWeight = trustPlan(frame.subarray(r, r + J3), planned, this.settings.historyDeadband);
+      // (deadband 0: the frame is the body itself, and stays so)
+      if (this.settings.historyDeadband > 0) [sx, sz] = [frame[r] - planned[0], frame[r + 2] - planned[2]];
+    } else this.simWeight = 1;
     n = Math.min(n, H);
     this.history.copyWithin(0, n * f);
-    for (let i = H - n; i < H; i++) this.history.set(frame, i * f);
+    this.shifts.copyWithin(0, 2 * n);
+    for (let i = H - n; i < H; i++) {
+      this.history.set(frame, i * f);
+      this.shifts[2 * i] = sx;
+      this.shifts[2 * i + 1] = sz;
+    }
     this.filled = Math.min(H, this.filled + n);
   }
 
@@ -407,6 +422,8 @@ export class PlannerClient {
     this.inFlight = { id, sentAt: performance.now(), simSent: this.simTime, histEnd: this.lastFrameTime, prompted: this.text !== null, resets: this.lastReset };
     this.framesSince = 0;
     const history = this.history.slice();
+    if (this.settings.historyOneShift)
+      alignHistory(history, this.shifts, this.frame, this.sidecar.people.reactor * this.opts.skeleton.nJoints * 3, this.opts.skeleton.nJoints);
     const msg: ToPlanner = { type: 'plan', id, history, text: this.text, steps: this.steps, seed: id };
     this.worker!.postMessage(msg, [history.buffer]);
   }

@@ -30,3 +30,26 @@ export function trustPlan(sim: Float32Array | Float64Array, plan: ArrayLike<numb
   }
   return alpha;
 }
+
+/**
+ * Moves every reactor frame of a history (H frames of `frameSize` values, the reactor's J × 3 joints at
+ * `reactorAt` in each) that was built from a plan by the shift of the last frame instead of its own:
+ * `shifts` (H × 2) holds each frame's ground shift (x, z) off its plan, NaN for a frame that is the body
+ * itself. Shifted frame by frame, a body creeping off a still plan reads as a walk in the history, the
+ * planner continues it, the body follows the faster plan and the next history walks faster still (in a
+ * page recording the reference went from standing to 1.6 m/s in 2 s and the body fell backwards away
+ * from the actor, docs/policy/README.md, session 26). With one shift the history moves as the plan did,
+ * from where the body is now.
+ */
+export function alignHistory(history: Float32Array, shifts: Float32Array, frameSize: number, reactorAt: number, joints: number): void {
+  const H = shifts.length / 2, sx = shifts[2 * (H - 1)], sz = shifts[2 * (H - 1) + 1];
+  if (!Number.isFinite(sx)) return;
+  for (let h = 0; h < H; h++) {
+    if (!Number.isFinite(shifts[2 * h])) continue;
+    const dx = sx - shifts[2 * h], dz = sz - shifts[2 * h + 1], at = h * frameSize + reactorAt;
+    for (let j = 0; j < joints; j++) {
+      history[at + 3 * j] += dx;
+      history[at + 3 * j + 2] += dz;
+    }
+  }
+}

@@ -2,8 +2,8 @@ import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
 import { createState, layoutForSkeleton, referenceFrameSize } from '../../src/core/protocol';
 import { parseSkeletonText } from '../../src/core/skeleton';
-import { PlannerClient, type WorkerLike } from '../../src/planner/client';
-import { trustPlan } from '../../src/planner/history';
+import { PlannerClient, type PlannerSettings, type WorkerLike } from '../../src/planner/client';
+import { alignHistory, trustPlan } from '../../src/planner/history';
 import type { FromPlanner, ToPlanner } from '../../src/planner/protocol';
 import { parseSidecarText } from '../../src/planner/sidecar';
 
@@ -41,6 +41,29 @@ describe('trustPlan: the planner sees its own plan, moved to where the body is',
   });
 });
 
+describe('alignHistory: one shift for every plan-built frame, the latest', () => {
+  it('frames shifted 0, 0.1 and 0.2 m end at the last one\'s; a frame that is the body itself is left alone', () => {
+    const frame = 2 * plan.length, at = plan.length; // (actor, reactor) frames of three joints
+    const history = new Float32Array(4 * frame);
+    const shifts = Float32Array.from([0, 0, NaN, NaN, 0.1, -0.05, 0.2, -0.1]);
+    for (let h = 0; h < 4; h++) history.set(body(shifts[2 * h] || 0, shifts[2 * h + 1] || 0), h * frame + at);
+    history[0] = 7; // an actor value: never moved
+    const before = history.slice();
+    alignHistory(history, shifts, frame, at, 3);
+    const want = body(0.2, -0.1);
+    for (const h of [0, 2, 3]) for (let i = 0; i < plan.length; i++) expect(history[h * frame + at + i]).toBeCloseTo(want[i], 6);
+    expect([...history.subarray(frame, 2 * frame)]).toEqual([...before.subarray(frame, 2 * frame)]);
+    expect(history[0]).toBe(7);
+  });
+
+  it('a last frame that is the body itself: nothing moves', () => {
+    const history = Float32Array.from({ length: 2 * plan.length }, (_, i) => i);
+    const before = history.slice();
+    alignHistory(history, Float32Array.from([0.3, 0, NaN, NaN]), plan.length, 0, 3);
+    expect([...history]).toEqual([...before]);
+  });
+});
+
 const read = (p: string) => readFileSync(new URL(p, import.meta.url), 'utf8');
 const skel = parseSkeletonText(read('../../public/models/skeleton.json'), 'skeleton.json');
 const sc = parseSidecarText(read('../../public/models/planner.json'), 'planner.json');
@@ -71,12 +94,12 @@ function planAnswer(id: number, fill = 0): Extract<FromPlanner, { type: 'plan' }
 }
 
 /** A PlannerClient on `worker` reading `state` (published, at control step 0); step() takes one control step. */
-function plannerLoop(worker: WorkerLike, pushReference: () => void = () => {}) {
+function plannerLoop(worker: WorkerLike, pushReference: () => void = () => {}, settings: Partial<PlannerSettings> = {}) {
   const state = createState(layoutForSkeleton(skel));
   state.seq = 1;
   const c = new PlannerClient({
     model: new ArrayBuffer(8), modelFile: 'planner.onnx', sidecar: sc, skeleton: skel,
-    physics: { pushReference, clearReference: () => {}, read: () => state }, createWorker: () => worker, standby: false,
+    physics: { pushReference, clearReference: () => {}, read: () => state }, createWorker: () => worker, standby: false, settings,
   });
   const step = async () => {
     state.controlStep += 1;
@@ -119,6 +142,40 @@ describe('the history across plan switches: cross-faded as the physics reference
       expect(Math.max(...jumps)).toBeLessThan(0.5 * STEP);
     }
     c.dispose();
+  });
+});
+
+// A body creeping off a plan that stands still, beyond the deadband: shifted frame by frame the history reads as a
+// walk, which the planner continues (a page recording: the reference from standing to 1.6 m/s in 2 s).
+describe('a body creeping off a still plan', () => {
+  const creep = async (historyOneShift: boolean) => {
+    const asked: { id: number; history: Float32Array }[] = [];
+    const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, history: msg.history }));
+    const { state, c, step } = plannerLoop(worker, () => {}, { historyOneShift });
+    state.reactorJoints.fill(0);
+    while (asked.length < 1) await step();
+    deliver(planAnswer(asked[0].id)); // every plan: the reactor still at x = 0
+    let x = 0.3;
+    while (asked.length < 3) {
+      x += 0.01; // 0.3 m/s at 30 Hz, beyond twice the deadband from the plan
+      for (let j = 0; j < skel.nJoints; j++) state.reactorJoints[3 * j] = x;
+      await step();
+      if (asked.length > c.plansMade) deliver(planAnswer(asked.at(-1)!.id));
+    }
+    c.dispose();
+    const f = 2 * J3, at = sc.people.reactor * J3, h = asked[2].history;
+    return { first: h[at], last: h[(sc.history - 1) * f + at], x };
+  };
+
+  it('one shift: the history stands where the body is now', async () => {
+    const { first, last, x } = await creep(true);
+    expect(last).toBeCloseTo(x, 5);
+    expect(first).toBeCloseTo(last, 5);
+  });
+
+  it('shifted frame by frame (historyOneShift off): the history walks, as the body crept', async () => {
+    const { first, last } = await creep(false);
+    expect(last - first).toBeGreaterThan(0.5 * 0.01 * (sc.history - 1));
   });
 });
 

@@ -16,6 +16,12 @@ clips 161.6 -> 35.1 mm), the 126 validation clips 99 -> 118, at 34x the balance 
 teacher's 27 failed validation clips: only the swing target shifted (0.06 m steps) 7 fixed, with the pelvis's
 target shifted by half as much 16, by as much 20 (these defaults), the pelvis's alone 15; 5 candidates every 5
 steps over 12: 13; the shifts weighted by exp(-cost / T) instead of the best one (MPPI): 17 (T 0.1), 9 (T 0.4).
+
+Scored on the distance alone, a body started 0.1 m in front of a still reference steps back, overshoots and walks off
+backwards: every half-second roll-out that heads for the reference looks best, whatever speed it ends with. With the
+pelvis's ground-speed error at the horizon's end as a cost (`end_speed_cost`), 8 still test windows x 2 directions
+started 0.1 / 0.2 / 0.3 m off fell in 0 / 0 / 0 % of the runs instead of 38 / 38 / 25 % (weight 1: 0 / 0 / 12 %,
+2: 0 / 6 / 12 %), and it tracks 39 of every third validation clip (42) against 38 (docs/policy/README.md, session 26).
 """
 
 from __future__ import annotations
