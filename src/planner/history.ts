@@ -12,7 +12,8 @@
  * So each history frame is the plan's pose, translated over the floor by α times the horizontal
  * offset of the simulated pelvis from the planned one; α rises from 0 to 1 as that offset grows from
  * `deadband` to 2·`deadband` (tracking error is ignored, a displacement is seen in full). deadband 0
- * is the paper's literal loop: the simulated body, posture and all.
+ * is the paper's literal loop: the simulated body, posture and all. When a plan is asked for, every
+ * plan-built frame is moved once more, to the latest frame's translation (alignHistory below).
  */
 
 /**
