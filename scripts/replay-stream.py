@@ -8,7 +8,9 @@ the stream's first frame and is tracked, without root assist, by a policy.onnx, 
 teacher or by the look-ahead teacher; after a fall it is put back on the reference's frame there,
 as the page stands it up.
 `--hold S` appends S seconds of the stream's last frame (does a pose that the stream ends in
-stay held?).
+stay held?). `--from A --to B` replays only that cut, and `--offset M --directions N` starts it with the body M m
+off the reference's pelvis, in N directions around it (each a run): does a body a few cm off the page's plans stand,
+or walk off as in the page (docs/policy/README.md, session 27)?
 
 One replay is chaotic: a 1.5 % change in one teacher gain moved two recordings' falls before 45 s from
 4 and 7 to 9 and 11. `--seeds N --noise 0.02` replays each controller N times with that much Gaussian noise
@@ -16,7 +18,7 @@ on its actions (seeds 1..N) and prints the falls per run, the spread that a chan
 reference's own head is below the fall line (plans that lie down), no fall is counted.
 
 Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--lookahead]
-       [--no-policy] [--hold 0] [--seeds 1] [--noise 0]
+       [--no-policy] [--hold 0] [--seeds 1] [--noise 0] [--from 0] [--to end] [--offset 0 --directions 1]
 Prints, per controller and run: the lowest head height, the largest pelvis distance to the reference,
 and when it fell (head below the fall line); with several runs, the falls of each.
 """
@@ -50,7 +52,13 @@ def main() -> None:
     ap.add_argument("--hold", type=float, default=0.0, help="seconds of the last frame appended")
     ap.add_argument("--seeds", type=int, default=1, help="runs per controller")
     ap.add_argument("--noise", type=float, default=0.0, help="std of Gaussian noise added to each action")
+    ap.add_argument("--from", dest="start", type=float, default=0.0, help="s from the stream's first plan: replay from the reference's frame here")
+    ap.add_argument("--to", type=float, default=np.inf, help="s: and up to here")
+    ap.add_argument("--offset", type=float, default=0.0, help="m: the body starts this far off the reference's pelvis")
+    ap.add_argument("--directions", type=int, default=1, help="with --offset: runs, the offset turned evenly around")
     args = ap.parse_args()
+    if args.directions < 1 or args.offset < 0 or not args.start < args.to:
+        raise SystemExit("replay-stream: need --directions >= 1, --offset >= 0 and --from < --to")
     try:
         stream = load_stream(Path(args.stream))
     except StreamError as e:
@@ -59,18 +67,25 @@ def main() -> None:
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
     qpos = stream_qpos(stream, model, spec.fps, int(round(args.hold * spec.fps)))
     T = len(qpos)
+    first, T = int(round(args.start * spec.fps)), min(T, int(round(args.to * spec.fps)) + 1 if np.isfinite(args.to) else T)
+    if first >= T - 1:
+        raise SystemExit(f"replay-stream: --from {args.start:g} s is past the stream's end ({T / spec.fps:.1f} s)")
     clip = stream_clip(stream, T, spec.fps)
-    refs = build_reference_set(model, spec, [clip], qpos=[qpos])  # the stream is already the sim body's qpos
-    print(f"{args.stream}: {T} control steps ({T / spec.fps:.1f} s, {args.hold:g} s of them the held last frame)")
+    refs = build_reference_set(model, spec, [clip], qpos=[qpos[:T]])  # the stream is already the sim body's qpos
+    print(f"{args.stream}: control steps {first}-{T - 1} ({first / spec.fps:.1f}-{(T - 1) / spec.fps:.1f} s from its first plan, "
+          f"{args.hold:g} s of held last frame after it)")
     fall_line = FALL_HEAD_FRAC * spec.height
     head = spec.joint_names.index("head")
     ref_down = refs.pos[:, head, 2] < fall_line  # the reference itself lies down there: not a fall of the controller's
     if ref_down.any():
         print(f"  the reference's own head is below the fall line in {ref_down.sum() / spec.fps:.1f} s of it (no falls counted there)")
 
-    def replay(who: str, seed: int) -> tuple[float, float, list[float]]:
+    def replay(who: str, seed: int, direction: float) -> tuple[float, float, list[float]]:
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
         env.start_at(np.array([0]))
+        if first or args.offset:
+            env.frame[0] = first
+            env._begin(np.array([0]), np.array([[args.offset * np.cos(direction), args.offset * np.sin(direction), 0.0]]))
         if who == "policy":
             act = onnx_policy(Path(args.policy), spec)
         else:
@@ -80,7 +95,7 @@ def main() -> None:
                 return teacher.actions()
         rng = np.random.default_rng(seed)
         obs, rows, falls = env.observe(), [], []
-        for t in range(1, T):
+        for t in range(first + 1, T):
             a = act(obs)
             obs = env.step(a + args.noise * rng.standard_normal(a.shape) if args.noise else a)[0]
             env.drain_transitions()
@@ -97,13 +112,14 @@ def main() -> None:
     for who in (["policy"] if not args.no_policy else []) + (["teacher"] if args.teacher else []) + (
             ["lookahead"] if args.lookahead else []):
         counts = []
-        for seed in range(1, args.seeds + 1):
-            lowest, far, falls = replay(who, seed)
+        runs = [(seed, d) for seed in range(1, args.seeds + 1) for d in range(args.directions)]
+        for seed, d in runs:
+            lowest, far, falls = replay(who, seed, 2 * np.pi * d / args.directions)
             counts.append(len(falls))
-            run = f" (seed {seed})" if args.seeds > 1 else ""
+            run = f" (seed {seed}" + (f", offset at {360 * d / args.directions:.0f}°" if args.offset else "") + ")" if len(runs) > 1 else ""
             print(f"  {who}{run}: lowest head {lowest:.2f} m, pelvis up to {far:.2f} m from the reference, "
                   + (f"fell {len(falls)} times, at {', '.join(f'{t:.1f}' for t in falls)} s" if falls else "did not fall"))
-        if args.seeds > 1:
+        if len(runs) > 1:
             print(f"  {who}: falls per run {counts}, mean {np.mean(counts):.1f} ± {np.std(counts):.1f}")
 
 

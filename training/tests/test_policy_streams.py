@@ -71,6 +71,27 @@ def test_each_control_step_follows_the_latest_plan_that_has_started(setup, tmp_p
             build_reference_set(model, spec, clips[:1] + a_clip(), bad)
 
 
+def test_pieces_end_before_the_first_stand_up(setup, tmp_path):
+    """A stand-up at 1.5 s into the 55-frame stream: with until_standup 0.5 only its first second (30 frames) is
+    cut into pieces (pieces stop where less than a second is left); a stream without a stand-up is kept whole."""
+    _, model, dofs = setup
+    stream = make_stream(dofs)[0]
+    for r in stream["trace"]:
+        r["resets"] = 2 if r["t"] >= 11.5 - 1e-9 else 1
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(stream))
+    q = stream_qpos(stream, model, FPS)
+    _, qpos = stream_pieces([str(path)], model, FPS, piece=20, until_standup=0.5)
+    assert [len(x) for x in qpos] == [20] and np.allclose(qpos[0], q[:20])  # the 10-frame rest is under a second
+    _, qpos = stream_pieces([str(path)], model, FPS, piece=20)
+    assert [len(x) for x in qpos] == [20, 20]  # all 55 frames without the cut
+    for r in stream["trace"]:
+        r["resets"] = 1
+    path.write_text(json.dumps(stream))
+    _, qpos = stream_pieces([str(path)], model, FPS, piece=20, until_standup=0.5)
+    assert [len(x) for x in qpos] == [20, 20]
+
+
 def a_clip():
     return synthetic_clips(1, 30, seed=5)
 

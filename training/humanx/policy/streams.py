@@ -62,13 +62,30 @@ def stream_clip(stream: dict, frames: int, fps: float) -> Clip:
     return Clip(positions=np.repeat(actor[:, None], 2, 1).astype(np.float32), texts=[], kind="page-stream", source="page")
 
 
-def stream_pieces(paths: list[str], model: mujoco.MjModel, fps: float, piece: int) -> tuple[list[Clip], list[np.ndarray]]:
+def frames_before_standup(stream: dict, fps: float, margin: float) -> int | None:
+    """Control steps of stream_qpos that come `margin` s or more before the trace's first stand-up (None: it has
+    none). After a fall the page's plans chase the falling body (in a recording the reference went to 1.6 m/s);
+    the look-ahead teacher itself falls on them, so they teach nothing."""
+    trace = stream["trace"]
+    resets = [r.get("resets", 0) for r in trace]
+    first = next((r["t"] for r, n in zip(trace, resets) if n > resets[0]), None)
+    if first is None:
+        return None
+    t0 = next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
+    return max(0, int(np.floor((first - margin - t0) * fps)))
+
+
+def stream_pieces(paths: list[str], model: mujoco.MjModel, fps: float, piece: int,
+                  until_standup: float | None = None) -> tuple[list[Clip], list[np.ndarray]]:
     """Each stream cut into references of `piece` frames (a shorter rest is kept if it has a second of frames):
-    clips and their reactor qpos, for build_reference_set."""
+    clips and their reactor qpos, for build_reference_set. With `until_standup`, only what comes that many seconds
+    or more before a stream's first stand-up (frames_before_standup)."""
     clips, qpos = [], []
     for path in paths:
         stream = load_stream(Path(path))
         q = stream_qpos(stream, model, fps)
+        if until_standup is not None and (end := frames_before_standup(stream, fps, until_standup)) is not None:
+            q = q[:end]
         clip = stream_clip(stream, len(q), fps)
         for s in range(0, len(q), piece):
             if len(q) - s < fps:

@@ -92,6 +92,9 @@ class PolicyTrainConfig:
     page_streams: list = field(default_factory=list)
     stream_piece: int = 240
     stream_copies: int = 1
+    # s: each stream only up to this long before its first stand-up (null: all of it). After a fall the plans chase
+    # the falling body, beyond even the look-ahead teacher.
+    stream_until_standup: float | None = None
     # Clips of these kinds (Clip.kind) among the references this many times in all (episodes draw clips uniformly):
     # hard negatives by kind, as PHC mines them by clip. The students fail where the reactor walks up to the actor
     # and stops (beckon, handshake, high five, hug), and that is the page's first fall too.
@@ -222,7 +225,8 @@ def load_reference_set(cfg: PolicyTrainConfig, spec: PolicySpec, extra: bool = F
     qpos: list = [None] * len(clips)
     if cfg.page_streams:
         try:
-            pieces, piece_qpos = stream_pieces(cfg.page_streams, model, spec.fps, cfg.stream_piece)
+            pieces, piece_qpos = stream_pieces(cfg.page_streams, model, spec.fps, cfg.stream_piece,
+                                                       cfg.stream_until_standup)
         except StreamError as e:
             raise DataError(str(e)) from None
         clips, qpos = clips + pieces * cfg.stream_copies, qpos + piece_qpos * cfg.stream_copies
