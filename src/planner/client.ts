@@ -83,17 +83,7 @@ export interface PlannerSettings {
   historyDeadband: number;
   /** the plan-built history frames all moved by the latest frame's shift, so that the body's drift off a plan is not read as motion (history.ts alignHistory) */
   historyOneShift: boolean;
-  /**
-   * m: historyDeadband while the plan's pelvis stands (under STILL_MPS). A body standing a few cm off a still
-   * plan is where the reactor stands, not tracking error: left there, the policy met the plan's next step in place
-   * from 0.1 m off and walked away (docs/policy/README.md, session 27)
-   */
-  historyStillDeadband: number;
 }
-
-/** m/s: the plan's pelvis slower than this over the last STILL_S stands (historyStillDeadband) */
-const STILL_MPS = 0.1;
-const STILL_S = 0.2;
 
 /** One plan as the reactor follows it. */
 export interface Plan {
@@ -195,7 +185,7 @@ export class PlannerClient {
 
   constructor(private readonly opts: PlannerClientOptions) {
     const sc = (this.sidecar = opts.sidecar), skel = opts.skeleton;
-    this.settings = { stride: sc.strideDefault, fade: 5, planTimeoutMs: 3000, silenceTimeoutMs: 600, enabled: true, historyDeadband: 0.1, historyOneShift: true, historyStillDeadband: 0.1, ...opts.settings };
+    this.settings = { stride: sc.strideDefault, fade: 5, planTimeoutMs: 3000, silenceTimeoutMs: 600, enabled: true, historyDeadband: 0.1, historyOneShift: true, ...opts.settings };
     this.steps = sc.steps;
     this.stride = this.settings.stride;
     this.frame = 2 * skel.nJoints * 3;
@@ -320,12 +310,9 @@ export class PlannerClient {
     const r = sidecar.people.reactor * J3;
     let sx = NaN, sz = NaN;
     if (planned) {
-      const earlier = this.plannedReactor(s.simTime - STILL_S);
-      const still = earlier && Math.hypot(planned[0] - earlier[0], planned[2] - earlier[2]) < STILL_MPS * STILL_S;
-      const deadband = still ? Math.min(this.settings.historyStillDeadband, this.settings.historyDeadband) : this.settings.historyDeadband;
-      this.simWeight = trustPlan(frame.subarray(r, r + J3), planned, deadband);
+      this.simWeight = trustPlan(frame.subarray(r, r + J3), planned, this.settings.historyDeadband);
       // (deadband 0: the frame is the body itself, and stays so)
-      if (deadband > 0) [sx, sz] = [frame[r] - planned[0], frame[r + 2] - planned[2]];
+      if (this.settings.historyDeadband > 0) [sx, sz] = [frame[r] - planned[0], frame[r + 2] - planned[2]];
     } else this.simWeight = 1;
     n = Math.min(n, H);
     this.history.copyWithin(0, n * f);

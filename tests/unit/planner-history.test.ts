@@ -179,42 +179,6 @@ describe('a body creeping off a still plan', () => {
   });
 });
 
-// A body standing 7 cm beside its plan: tracking error while the plan walks, where the reactor stands while the plan
-// stands (in the page the policy met a still plan's next step in place from 0.1 m off and walked away).
-describe('a body a few cm off its plan: historyStillDeadband while the plan stands', () => {
-  const OFF = 0.07;
-  const lastHistoryZ = async (historyStillDeadband: number, speed: number) => {
-    const asked: { id: number; at: number; history: Float32Array }[] = [];
-    const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, at: state.simTime, history: msg.history }));
-    const { state, c, step } = plannerLoop(worker, () => {}, { historyStillDeadband });
-    state.reactorJoints.fill(0);
-    while (asked.length < 1) await step();
-    const answer = planAnswer(asked[0].id), dx = speed / sc.fps, histEnd = asked[0].at;
-    for (let f = 0; f < sc.future; f++)
-      for (let j = 0; j < skel.nJoints; j++) answer.future[(f * P + sc.people.reactor) * J3 + 3 * j] = dx * (f + 1);
-    deliver(answer);
-    while (asked.length < 2) {
-      const x = dx * Math.round((state.simTime + 1 / sc.fps - histEnd) * sc.fps); // the plan's pelvis at the next step
-      for (let j = 0; j < skel.nJoints; j++) [state.reactorJoints[3 * j], state.reactorJoints[3 * j + 2]] = [x, OFF];
-      await step();
-    }
-    c.dispose();
-    return asked[1].history[(sc.history - 1) * 2 * J3 + sc.people.reactor * J3 + 2];
-  };
-
-  it('a still plan, historyStillDeadband 0.03: the history stands where the body does', async () => {
-    expect(await lastHistoryZ(0.03, 0)).toBeCloseTo(OFF, 5);
-  });
-
-  it('a still plan, historyStillDeadband as historyDeadband (0.1): the plan\'s place', async () => {
-    expect(await lastHistoryZ(0.1, 0)).toBeCloseTo(0, 5);
-  });
-
-  it('a walking plan (0.6 m/s): the plan\'s place, the offset being tracking error', async () => {
-    expect(await lastHistoryZ(0.03, 0.6)).toBeCloseTo(0, 5);
-  });
-});
-
 // A reset moves the body; the plan asked for before it was planned from where the body was. In the page's calm
 // test, followed after the reset, it dragged the reactor towards its old place with the assist at its cap.
 describe('a reset: the plan in flight from before it is dropped', () => {
