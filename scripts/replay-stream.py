@@ -66,10 +66,10 @@ def main() -> None:
     spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
     qpos = stream_qpos(stream, model, spec.fps, int(round(args.hold * spec.fps)))
-    T = len(qpos)
-    first, T = int(round(args.start * spec.fps)), min(T, int(round(args.to * spec.fps)) + 1 if np.isfinite(args.to) else T)
-    if first >= T - 1:
-        raise SystemExit(f"replay-stream: --from {args.start:g} s is past the stream's end ({T / spec.fps:.1f} s)")
+    first = int(round(args.start * spec.fps))
+    if first >= len(qpos) - 1:
+        raise SystemExit(f"replay-stream: --from {args.start:g} s is past the stream's end ({len(qpos) / spec.fps:.1f} s)")
+    T = min(len(qpos), int(round(args.to * spec.fps)) + 1) if np.isfinite(args.to) else len(qpos)
     clip = stream_clip(stream, T, spec.fps)
     refs = build_reference_set(model, spec, [clip], qpos=[qpos[:T]])  # the stream is already the sim body's qpos
     print(f"{args.stream}: control steps {first}-{T - 1} ({first / spec.fps:.1f}-{(T - 1) / spec.fps:.1f} s from its first plan, "
@@ -82,10 +82,8 @@ def main() -> None:
 
     def replay(who: str, seed: int, direction: float) -> tuple[float, float, list[float]]:
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
-        env.start_at(np.array([0]))
-        if first or args.offset:
-            env.frame[0] = first
-            env._begin(np.array([0]), np.array([[args.offset * np.cos(direction), args.offset * np.sin(direction), 0.0]]))
+        shift = np.array([[args.offset * np.cos(direction), args.offset * np.sin(direction), 0.0]])
+        env.start_at(np.array([0]), shift, frames=np.array([first]))
         if who == "policy":
             act = onnx_policy(Path(args.policy), spec)
         else:

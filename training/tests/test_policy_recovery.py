@@ -56,6 +56,15 @@ def test_start_at_moves_each_body_by_its_shift_and_turns_it_with_its_velocity(sp
     assert np.allclose(d1.qvel[:3], [-v0[1][1], v0[1][0], v0[1][2]], atol=1e-9)
 
 
+def test_start_at_can_start_frames_into_a_clip(spec, refs):
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=2, auto_reset=False))
+    env.start_at(np.array([0, 1]), frames=np.array([5, 0]))
+    assert list(env.frame) == [refs.starts[0] + 5, refs.starts[1]]
+    assert np.allclose(env.datas[0].qpos, refs.qpos[refs.starts[0] + 5])
+    with pytest.raises(ValueError, match="frame inside its clip"):
+        env.start_at(np.array([0, 1]), frames=np.array([refs.lengths[0], 0]))
+
+
 def test_still_windows_are_cut_where_the_reactor_stands():
     walks_then_stands, walks = synthetic_clips(2, 120, seed=1, motion=0.0)
     walk = np.minimum(np.arange(120), 60)[:, None] / 30.0  # 1 m/s for 2 s, then still

@@ -193,15 +193,19 @@ class TrackingEnv:
         self.transitions = []
         self.reset(np.arange(self.cfg.num_envs))
 
-    def start_at(self, clips: np.ndarray, shift: np.ndarray | None = None) -> None:
-        """Evaluation: env i restarts at the first frame of clip clips[i], y_real from that clip (no mismatch);
-        `shift` (N, 3): each body moved from its reference by (dx, dy) m over the floor and turned by dyaw rad."""
+    def start_at(self, clips: np.ndarray, shift: np.ndarray | None = None, frames: np.ndarray | None = None) -> None:
+        """Evaluation: env i restarts at the first frame of clip clips[i] (or `frames`[i] frames into it), y_real
+        from that clip (no mismatch); `shift` (N, 3): each body moved from its reference by (dx, dy) m over the
+        floor and turned by dyaw rad."""
         clips = np.asarray(clips, dtype=int)
         if clips.shape != (self.cfg.num_envs,) or clips.min() < 0 or clips.max() >= self.refs.clips:
             raise ValueError(f"start_at: need one clip index in [0, {self.refs.clips}) per env ({self.cfg.num_envs})")
+        into = np.zeros_like(clips) if frames is None else np.asarray(frames, dtype=int)
+        if into.shape != clips.shape or (into < 0).any() or (into >= self.refs.lengths[clips]).any():
+            raise ValueError("start_at: need one frame inside its clip per env")
         env = np.arange(self.cfg.num_envs)
         self.clip[env] = clips
-        self.frame[env] = self.start[env] = self.refs.starts[clips]
+        self.frame[env] = self.start[env] = self.refs.starts[clips] + into
         self.steps[env] = 0
         self.mismatch[env] = -1
         self._begin(env, shift)

@@ -35,6 +35,11 @@ def load_stream(path: Path) -> dict:
     return stream
 
 
+def first_plan_t0(stream: dict) -> float:
+    """The page's time of the first reference message: frame 0 of stream_qpos and stream_clip."""
+    return next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
+
+
 def stream_qpos(stream: dict, model: mujoco.MjModel, fps: float, hold_frames: int = 0) -> np.ndarray:
     """(T, nq) reactor qpos, one per control step from the first message's t0, then `hold_frames` of the last."""
     msgs = [m for m in stream["messages"] if m["type"] == "reference"]
@@ -53,7 +58,7 @@ def stream_qpos(stream: dict, model: mujoco.MjModel, fps: float, hold_frames: in
 def stream_clip(stream: dict, frames: int, fps: float) -> Clip:
     """The captured actor at each of `frames` control steps from the first message's t0 (both people's slots hold
     it: the reactor's come from stream_qpos)."""
-    t0 = next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
+    t0 = first_plan_t0(stream)
     times = np.array([r["t"] for r in stream["trace"]])
     joints = np.array([r["actor"] for r in stream["trace"]], dtype=np.float64)  # (N, 22, 3) Y-up
     at = np.minimum(t0 + np.arange(frames) / fps, times[-1])
@@ -71,7 +76,7 @@ def frames_before_standup(stream: dict, fps: float, margin: float) -> int | None
     first = next((r["t"] for r, n in zip(trace, resets) if n > resets[0]), None)
     if first is None:
         return None
-    t0 = next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
+    t0 = first_plan_t0(stream)
     return max(0, int(np.floor((first - margin - t0) * fps)))
 
 
@@ -105,7 +110,7 @@ def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: flo
     `actor` (the nearest ground distance between the two pelvises, m) and `standups` (resets since the start).
     """
     q = stream_qpos(stream, model, fps)
-    t_ref0 = next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
+    t_ref0 = first_plan_t0(stream)
     data, bodies = mujoco.MjData(model), [model.body(n).id for n in ("pelvis", "left_ankle", "right_ankle")]
     ref = np.zeros((len(q), 3, 3))
     for k in range(len(q)):
