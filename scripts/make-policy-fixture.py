@@ -18,6 +18,7 @@ Usage: python scripts/make-policy-fixture.py [--policy public/models/policy.onnx
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -43,6 +44,9 @@ def main() -> None:
     args = ap.parse_args()
 
     spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))  # the interface it was trained with
+    # without the sidecar's reference leash: the browser test gives the reference from t+1 on, so it has no present
+    # frame to leash to (both sides' leash has its own tests: test_policy_recovery.py, tests/integration/policy.test.ts)
+    spec = dataclasses.replace(spec, ref_leash=0.0, ref_leash_return=0.0)
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
     clips = [c for c in load_clips(Path(args.data)) if c.kind in ("handshake", "push", "walk_at")][:6]
     refs = build_reference_set(model, spec, clips)

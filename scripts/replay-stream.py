@@ -10,7 +10,8 @@ as the page stands it up.
 `--hold S` appends S seconds of the stream's last frame (does a pose that the stream ends in
 stay held?). `--from A --to B` replays only that cut, and `--offset M --directions N` starts it with the body M m
 off the reference's pelvis, in N directions around it (each a run): does a body a few cm off the page's plans stand,
-or walk off as in the page (docs/policy/README.md, session 27)?
+or walk off as in the page (docs/policy/README.md, session 27)? `--leash R --leash-return V` replays with another
+reference leash than the sidecar's (policy.json's observation.ref_leash; 0: off).
 
 One replay is chaotic: a 1.5 % change in one teacher gain moved two recordings' falls before 45 s from
 4 and 7 to 9 and 11. `--seeds N --noise 0.02` replays each controller N times with that much Gaussian noise
@@ -19,6 +20,7 @@ reference's own head is below the fall line (plans that lie down), no fall is co
 
 Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--lookahead]
        [--no-policy] [--hold 0] [--seeds 1] [--noise 0] [--from 0] [--to end] [--offset 0 --directions 1]
+       [--leash R --leash-return V]
 Prints, per controller and run: the lowest head height, the largest pelvis distance to the reference,
 and when it fell (head below the fall line); with several runs, the falls of each.
 """
@@ -26,6 +28,7 @@ and when it fell (head below the fall line); with several runs, the falls of eac
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -56,14 +59,18 @@ def main() -> None:
     ap.add_argument("--to", type=float, default=np.inf, help="s: and up to here")
     ap.add_argument("--offset", type=float, default=0.0, help="m: the body starts this far off the reference's pelvis")
     ap.add_argument("--directions", type=int, default=1, help="with --offset: runs, the offset turned evenly around")
+    ap.add_argument("--leash", type=float, default=None, help="m: the reference's leash radius (default: the sidecar's)")
+    ap.add_argument("--leash-return", type=float, default=None, help="m/s: the leash's return speed (default: the sidecar's)")
     args = ap.parse_args()
-    if args.directions < 1 or args.offset < 0 or not args.start < args.to:
-        raise SystemExit("replay-stream: need --directions >= 1, --offset >= 0 and --from < --to")
+    if args.directions < 1 or args.offset < 0 or not args.start < args.to or min(args.leash or 0, args.leash_return or 0) < 0:
+        raise SystemExit("replay-stream: need --directions >= 1, --offset >= 0, --from < --to and a leash >= 0")
     try:
         stream = load_stream(Path(args.stream))
     except StreamError as e:
         raise SystemExit(str(e)) from None
     spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))
+    spec = replace(spec, ref_leash=spec.ref_leash if args.leash is None else args.leash,
+                   ref_leash_return=spec.ref_leash_return if args.leash_return is None else args.leash_return)
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
     qpos = stream_qpos(stream, model, spec.fps, int(round(args.hold * spec.fps)))
     first = int(round(args.start * spec.fps))

@@ -132,6 +132,42 @@ describe('policy observation and actions = training', () => {
     expect(() => parsePolicySpec(bad, 'p.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(/ref_offsets \[3,2,1\]/);
   });
 
+  test('the leash keeps the observed reference within its radius of the body, and lets it go back', () => {
+    // a still reference 0.2 m along MuJoCo x from the body, its first frame now
+    const st = fx.states[0], r: number = fx.root_qpos, size = 7 + skeleton.nHinges, hinge = sim.hingeQposAddresses();
+    const q = st.ref_qpos[0].map((v: number, i: number) => (i === r ? st.qpos[r] + 0.2 : i === r + 1 ? st.qpos[r + 1] : v));
+    const still = new Float64Array(30 * size);
+    for (let k = 0; k < 30; k++) {
+      fromMujoco(q, r, still, k * size);
+      quatFromMujoco(q, r + 3, still, k * size + 3);
+      hinge.forEach((a, i) => (still[k * size + 7 + i] = q[a]));
+    }
+    const gap = (leash: number, back: number, steps: number) => {
+      sim.attachPolicy({ ...spec, refLeash: leash, refLeashReturn: back });
+      sim.loadMujocoState(st.qpos, st.qvel);
+      sim.setReference(still, sim.simTime, true);
+      let x = sim.policyInputs()!;
+      for (let n = 0; n < steps; n++) {
+        if (n > 0) sim.loadMujocoState(st.qpos.map((v: number, i: number) => (i === r ? v + 0.02 * n : v)), st.qvel);
+        sim.beginStep();
+        x = sim.policyInputs()!;
+      }
+      return Math.hypot(x.refFuture[0] - x.pos[0], x.refFuture[1] - x.pos[1]);
+    };
+    try {
+      expect(gap(0, 0, 1)).toBeCloseTo(0.2, 6);
+      expect(gap(0.03, 0, 1)).toBeCloseTo(0.03, 6);
+      // the body steps 2 cm towards the reference: 1 cm from the leashed one, which goes back 1 cm a step at 0.3 m/s
+      expect(gap(0.03, 0, 2)).toBeCloseTo(0.01, 6);
+      expect(gap(0.03, 0.3, 2)).toBeCloseTo(0.02, 6);
+    } finally {
+      sim.attachPolicy(spec);
+    }
+    const bad = structuredClone(sidecarJson);
+    bad.observation.ref_leash = { radius: -0.1, return_speed: 0 };
+    expect(() => parsePolicySpec(bad, 'p.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(/ref_leash/);
+  });
+
   test('garbage instead of policy.onnx is a PolicyError', async () => {
     await expect(Policy.load(new Uint8Array([1, 2, 3, 4]), 'models/policy.onnx', spec)).rejects.toThrow(PolicyError);
   });

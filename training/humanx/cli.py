@@ -307,6 +307,18 @@ def cmd_ensemble_policy(args: argparse.Namespace) -> None:
     print(f"wrote {onnx_path} and {json_path}: the mean of {len(args.members)} policies")
 
 
+def cmd_policy_leash(args: argparse.Namespace) -> None:
+    from .data.clip import DataError
+    from .policy.export import set_leash
+
+    try:
+        path = set_leash(Path(args.policy), args.radius, args.return_speed)
+    except DataError as e:
+        raise UserError(str(e)) from None
+    print(f"wrote {path}: the observed reference kept within {args.radius:g} m of the body, "
+          f"going back at {args.return_speed:g} m/s" if args.radius else f"wrote {path}: no reference leash")
+
+
 def cmd_eval_features(args: argparse.Namespace) -> None:
     import torch
 
@@ -515,6 +527,12 @@ def build_parser() -> argparse.ArgumentParser:
     en.add_argument("members", nargs="+", help="policy.onnx files, each with its policy.json beside it (policy.onnx#k: member k of an ensemble)")
     en.add_argument("--out", default=str(MODELS_DIR), help="where to write policy.onnx + policy.json")
     en.set_defaults(func=cmd_ensemble_policy)
+    le = sub.add_parser("policy-leash", help="set how far the observed reference may stay from the body "
+                        "(policy.json's observation.ref_leash; read by the page and the evaluation)")
+    le.add_argument("policy", nargs="?", default=str(MODELS_DIR / "policy.onnx"), help="an exported policy.onnx (its policy.json is rewritten)")
+    le.add_argument("--radius", type=float, required=True, help="m; 0: off")
+    le.add_argument("--return-speed", type=float, default=0.0, help="m/s at which the shift goes back to 0")
+    le.set_defaults(func=cmd_policy_leash)
     t = sub.add_parser("export-text", help="export the int8 ONNX text encoder + tokenizer and prompts.json")
     t.add_argument("--out", default=str(MODELS_DIR))
     t.set_defaults(func=cmd_export_text)

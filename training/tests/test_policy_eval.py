@@ -23,7 +23,7 @@ from humanx.data.clip import ACTOR, Clip, save_clips
 from humanx.data.procedural import generate_clip
 from humanx.policy.evaluate import (
     METHODS, OURS, PD, PHC, TEACHER, PolicyBudget, PolicyError, clip_metrics, evaluate_policies,
-    markdown_table,
+    markdown_table, policy_spec,
 )
 from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.ppo import PPOConfig, smoke
@@ -205,6 +205,27 @@ def test_a_policy_exported_for_other_pd_gains_or_ctrl_ranges_is_refused(archive,
         other.with_suffix(".json").write_text(json.dumps(bad))
         with pytest.raises(PolicyError, match="PD gains" if field == "kp" else "ctrl ranges"):
             evaluate_policies(archive, XML, {OURS: other}, PolicyBudget(), log=_quiet)
+
+
+def test_policy_leash_sets_the_sidecar_that_the_evaluation_reads(tiny_policy, tmp_path, capsys):
+    policy = tmp_path / "policy.onnx"
+    policy.write_bytes(tiny_policy.read_bytes())
+    policy.with_suffix(".json").write_text(tiny_policy.with_suffix(".json").read_text())
+    assert policy_spec(XML, policy).ref_leash == 0.0  # exported without one: off
+    main(["policy-leash", str(policy), "--radius", "0.03", "--return-speed", "0.05"])
+    assert "within 0.03 m" in capsys.readouterr().out
+    spec = policy_spec(XML, policy)
+    assert (spec.ref_leash, spec.ref_leash_return) == (0.03, 0.05)
+    before = json.loads(tiny_policy.with_suffix(".json").read_text())
+    after = json.loads(policy.with_suffix(".json").read_text())
+    del after["observation"]["ref_leash"], before["observation"]["ref_leash"]
+    assert after == before  # nothing else changed
+    for bad in (["--radius", "-0.1"], ["--radius", "0.1", "--return-speed", "-1"]):
+        assert main(["policy-leash", str(policy), *bad]) == 2
+    assert "need both >= 0" in capsys.readouterr().err
+    assert policy_spec(XML, policy).ref_leash == 0.03  # a refused change leaves the sidecar as it was
+    assert main(["policy-leash", str(tmp_path / "none.onnx"), "--radius", "0.03"]) == 2
+    assert "not a policy sidecar" in capsys.readouterr().err
 
 
 def test_at_a_failure_the_pelvis_off_its_feet_tells_tipping_from_walking_off():

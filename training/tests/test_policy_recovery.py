@@ -101,3 +101,29 @@ def test_eval_recovery_prints_a_row_per_radius_and_refuses_bad_input_in_one_line
     assert [r.split(" | ")[1:3] for r in rows] == [["0", "100%"], ["0.03", "100%"]]
     assert main(args + ["--radii", "-0.1"]) != 0
     assert "--radii must be >= 0" in capsys.readouterr().err
+
+
+def test_the_leash_keeps_the_observed_reference_near_the_body_and_lets_it_go_back(spec, refs):
+    leashed = dataclasses.replace(spec, ref_leash=0.03, ref_leash_return=0.3)
+    cfg = EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False)
+    free, env = TrackingEnv(spec, refs, cfg), TrackingEnv(leashed, refs, cfg)
+    for e in (free, env):
+        e.start_at(np.array([0]), np.array([[0.2, 0.0, 0.0]]))
+    pelvis = env.datas[0].xpos[env.pelvis, :2]
+    assert np.linalg.norm(pelvis - (refs.pos[env.frame[0], 0, :2] + env.ref_shift[0])) == pytest.approx(0.03)
+    # the observation is the free one with every reference joint moved by the shift (turned into the heading frame)
+    sl, K = spec.slices["ref_pos"], len(spec.ref_offsets)
+    moved = (env.observe()[0, sl] - free.observe()[0, sl]).reshape(K, -1, 3)
+    assert np.allclose(moved, moved[0, 0], atol=1e-5) and moved[0, 0, 2] == pytest.approx(0.0, abs=1e-5)
+    assert np.linalg.norm(moved[0, 0]) == pytest.approx(0.17, abs=1e-5)
+    for _ in range(5):
+        env.step(np.zeros((1, len(spec.actuator_names))))
+        gap = env.datas[0].xpos[env.pelvis, :2] - (refs.pos[env.frame[0], 0, :2] + env.ref_shift[0])
+        assert np.linalg.norm(gap) <= 0.03 + 1e-9
+    # a body back on its reference: the shift shrinks by return speed × dt, no faster
+    env.ref_shift[0] = [0.05, 0.0]
+    env._leash(np.array([0]), refs.pos[env.frame[[0]], 0, :2], dt=0.1)
+    assert env.ref_shift[0] == pytest.approx([0.02, 0.0])
+    env._leash(np.array([0]), refs.pos[env.frame[[0]], 0, :2], dt=0.1)
+    assert env.ref_shift[0] == pytest.approx([0.0, 0.0])
+    assert not free.ref_shift.any()  # radius 0: off

@@ -35,6 +35,10 @@ export interface PolicySpec {
   actionScale: number;
   /** rad: the base's lead on the reference, kd/kp × its velocity, is capped at this (0: no lead; older policies) */
   leadMax: number;
+  /** m: the observed reference is kept within this of the pelvis over the floor (0: off; spec.py's ref_leash) */
+  refLeash: number;
+  /** m/s: how fast that move shrinks back */
+  refLeashReturn: number;
   /** per action (= MuJoCo actuator id): its ctrl range */
   ctrlLow: Float64Array;
   ctrlHigh: Float64Array;
@@ -90,6 +94,8 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
     keyJoints: Int32Array.from(key),
     actionScale: a.scale,
     leadMax: a.lead_max ?? 0,
+    refLeash: o.ref_leash?.radius ?? 0,
+    refLeashReturn: o.ref_leash?.return_speed ?? 0,
     ctrlLow: Float64Array.from(range, (r) => r[0]),
     ctrlHigh: Float64Array.from(range, (r) => r[1]),
     layout: layout.map(({ name, start, stop }) => ({ name, start, stop })),
@@ -105,6 +111,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
     fail(`observation size ${spec.obsSize} does not fit ${J} joints, ${K} reference frames, ${T} × ${nk} actor joints (${expect})`);
   if (!(spec.actionScale > 0)) fail('action scale must be positive');
   if (typeof spec.leadMax !== 'number' || !(spec.leadMax >= 0)) fail('action lead_max must be a number >= 0');
+  if (!(spec.refLeash >= 0) || !(spec.refLeashReturn >= 0)) fail('ref_leash radius and return_speed must be numbers >= 0');
   if (!(spec.fallHeight > 0)) fail('no fall line (fall_head_fraction × height)');
   return spec;
 }

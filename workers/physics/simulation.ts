@@ -131,7 +131,7 @@ export class Simulation {
   /** where the reactor stood when the page started (ground x, y, heading) */
   private readonly home: Vec3 = [0, 0, 0];
   /** with a policy attached: its inputs, kept current by beginStep, and a scratch MjData for the reference's FK */
-  private policy: { spec: PolicySpec; inputs: PolicyInputs; fk: MjData; frame: Float64Array; primed: boolean } | null = null;
+  private policy: { spec: PolicySpec; inputs: PolicyInputs; fk: MjData; frame: Float64Array; primed: boolean; shift: Float64Array } | null = null;
   /** per MuJoCo actuator id: the hinge (skeleton dof index) it drives */
   private readonly actHinge: Int32Array;
   /** the start of the control step begun by beginStep (performance.now()) */
@@ -411,7 +411,7 @@ export class Simulation {
     if (spec.nJoints !== this.skeleton.nJoints || spec.ctrlLow.length !== this.model.nu)
       throw new Error('policy spec does not fit this model');
     const fk = new this.mj.MjData(this.model);
-    this.policy = { spec, inputs: createPolicyInputs(spec), fk, frame: new Float64Array(this.refSize), primed: false };
+    this.policy = { spec, inputs: createPolicyInputs(spec), fk, frame: new Float64Array(this.refSize), primed: false, shift: new Float64Array(2) };
   }
 
   detachPolicy(): void {
@@ -446,13 +446,19 @@ export class Simulation {
       x.vel[3 * j + 1] = cvel[6 * b + 4] + (wz * rx - wx * rz);
       x.vel[3 * j + 2] = cvel[6 * b + 5] + (wx * ry - wy * rx);
     }
-    const fk = P.fk, f = P.frame, q = this.rootQpos;
+    const fk = P.fk, f = P.frame, q = this.rootQpos, sh = P.shift;
+    if (sp.refLeash > 0 && this.sampleReference(this.simTime, f, true)) {
+      toMujoco(f, 0, fk.qpos, q);
+      this.leashReference(sh, sp, fk.qpos[q], fk.qpos[q + 1]);
+    } else sh.fill(0);
     sp.refOffsets.forEach((k, n) => {
       if (!this.sampleReference(this.simTime + k * this.controlDt, f, true)) {
         // idle: standing in the default pose at the anchor
         this.writeStandingQpos(fk.qpos, this.idleAnchor[0], this.idleAnchor[1], this.idleAnchor[2]);
       } else {
         toMujoco(f, 0, fk.qpos, q);
+        fk.qpos[q] += sh[0];
+        fk.qpos[q + 1] += sh[1];
         quatToMujoco(f, 3, fk.qpos, q + 3);
         for (let i = 0; i < this.nH; i++) fk.qpos[this.hingeQpos[i]] = f[7 + i];
       }
@@ -608,6 +614,23 @@ export class Simulation {
       const mid = this.actorMocap[i];
       toMujoco(this.actor, POSE * i, d.mocap_pos, 3 * mid);
       quatToMujoco(this.actor, POSE * i + 3, d.mocap_quat, 4 * mid);
+    }
+  }
+
+  /**
+   * spec.ref_leash (training/humanx/policy/env.py's _leash): the observed reference's shift shrinks by
+   * refLeashReturn per second, then is dragged until the pelvis is within refLeash of the reference pelvis (rx, ry)
+   * moved by it. A body a few cm beside a still plan then stands where it is instead of stepping back at once.
+   */
+  private leashReference(sh: Float64Array, sp: PolicySpec, rx: number, ry: number): void {
+    const n = Math.hypot(sh[0], sh[1]), keep = n > 0 ? Math.max(0, 1 - (sp.refLeashReturn * this.controlDt) / n) : 0;
+    sh[0] *= keep;
+    sh[1] *= keep;
+    const d = this.data, q = this.rootQpos, ex = d.qpos[q] - (rx + sh[0]), ey = d.qpos[q + 1] - (ry + sh[1]);
+    const e = Math.hypot(ex, ey);
+    if (e > sp.refLeash) {
+      sh[0] += ex * (1 - sp.refLeash / e);
+      sh[1] += ey * (1 - sp.refLeash / e);
     }
   }
 

@@ -105,6 +105,7 @@ class TrackingEnv:
         self.start = np.zeros(n, dtype=int)
         self.real_hist = np.zeros((n, a, len(spec.joint_names), 3))  # y_real, oldest first
         self.feat = np.zeros((n, spec.self_dim))
+        self.ref_shift = np.zeros((n, 2))  # the observed reference's move over the floor (spec.ref_leash)
         self.transitions: list[np.ndarray] = []  # (s, s') pairs for the AMP discriminator
         self.last_terms: dict[str, float] = {}
         self.reset(np.arange(n))
@@ -231,6 +232,21 @@ class TrackingEnv:
             mujoco.mj_forward(self.model, self.datas[i])
         st = self._gather()
         self.feat[env] = self_features(st["pos"][env], st["rot"][env], st["vel"][env], st["angvel"][env])
+        self.ref_shift[env] = 0.0
+        self._leash(env, st["pos"][env, 0, :2], dt=0.0)
+
+    def _leash(self, env: np.ndarray, pelvis_xy: np.ndarray, dt: float) -> None:
+        """spec.ref_leash: the shift shrinks by ref_leash_return·dt, then is dragged until the body's pelvis is within
+        ref_leash of the reference's (moved by it). Twin of the physics worker's leashReference."""
+        r = self.spec.ref_leash
+        if not r:
+            return
+        s = self.ref_shift[env]
+        n = np.linalg.norm(s, axis=-1, keepdims=True)
+        s = s * np.maximum(0.0, 1.0 - self.spec.ref_leash_return * dt / np.maximum(n, 1e-12))
+        e = pelvis_xy - (self.refs.pos[self.frame[env], 0, :2] + s)
+        n = np.linalg.norm(e, axis=-1, keepdims=True)
+        self.ref_shift[env] = s + e * np.maximum(0.0, 1.0 - r / np.maximum(n, 1e-12))
 
     def observe(self) -> np.ndarray:
         env = np.arange(self.cfg.num_envs)
@@ -241,7 +257,11 @@ class TrackingEnv:
         past = np.stack([self._clip_frame(env, o) for o in range(-a + 1, 1)], 1)
         plan = self.refs.actor[past][:, :, self.key]
         real = self.real_hist[:, :, self.key]
-        return build_obs(self.spec, self.feat, pos, rot, self.refs.pos[fut], plan, real)
+        ref = self.refs.pos[fut]
+        if self.spec.ref_leash:
+            ref = ref.copy()
+            ref[..., :2] += self.ref_shift[:, None, None]
+        return build_obs(self.spec, self.feat, pos, rot, ref, plan, real)
 
     def _assist(self, st: dict, target: np.ndarray) -> np.ndarray:
         """(N, 6) world wrench on the pelvis toward the reference root qpos (N, 7)."""
@@ -274,6 +294,7 @@ class TrackingEnv:
         finite = np.all(np.isfinite(st["pos"].reshape(n, -1)), 1) & np.all(np.isfinite(st["vel"].reshape(n, -1)), 1)
         for k in st:
             st[k][~finite] = 0.0
+        self._leash(env, st["pos"][:, 0, :2], dt=1.0 / spec.fps)
         feat = self_features(st["pos"], st["rot"], st["vel"], st["angvel"])
         pairs = np.concatenate([self.feat, feat], 1)
         self.transitions.append(pairs)

@@ -105,7 +105,9 @@ def policy_spec(xml: Path, onnx_path: Path) -> PolicySpec:
         # before ref_offsets (2026-12-21) has ref_frames K: it observes t+1..t+K
         offsets = obs["ref_offsets"] if "ref_offsets" in obs else range(1, int(obs["ref_frames"]) + 1)
         spec = load_spec(xml, action_scale=float(act["scale"]), lead_max=float(act.get("lead_max", 0.0)),
-                         ref_offsets=tuple(offsets), actor_window=int(obs["actor_window"]))
+                         ref_offsets=tuple(offsets), actor_window=int(obs["actor_window"]),
+                         ref_leash=float(obs.get("ref_leash", {}).get("radius", 0.0)),
+                         ref_leash_return=float(obs.get("ref_leash", {}).get("return_speed", 0.0)))
         size, actuators = int(obs["size"]), list(act["actuators"])
         kp, ctrl_range = np.asarray(act["kp"], float), np.asarray(act["ctrl_range"], float)
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as e:

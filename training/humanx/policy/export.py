@@ -24,7 +24,7 @@ import onnxruntime as ort
 import torch
 from tensordict import TensorDict
 
-from .spec import PolicySpec, spec_to_json
+from .spec import PolicySpec, leash_json, spec_to_json
 
 MAX_IR_VERSION = 13
 
@@ -162,3 +162,22 @@ def actor_from_onnx(path: Path, member: int | None = None) -> dict[str, np.ndarr
     for k, n in enumerate(gemms):
         actor[f"mlp.{2 * k}.weight"], actor[f"mlp.{2 * k}.bias"] = values[n.input[1]], values[n.input[2]]
     return actor
+
+
+def set_leash(onnx_path: Path, radius: float, return_speed: float) -> Path:
+    """Writes the reference leash (PolicySpec.ref_leash) into an exported policy's sidecar, everything else kept. It is
+    how the page and the evaluation present the reference to the policy, not part of the network, so it can be set
+    after training; `humanx eval-policy` and the replays then run with it too."""
+    from ..data.clip import DataError
+
+    path = Path(onnx_path).with_suffix(".json")
+    try:
+        sidecar = json.loads(path.read_text())
+        block = {**leash_json(radius, return_speed), "set_by": f"humanx policy-leash --radius {radius:g} --return-speed {return_speed:g}"}
+        sidecar["observation"]["ref_leash"] = block
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as e:
+        raise DataError(f"{path}: not a policy sidecar ({type(e).__name__}: {e})") from None
+    except ValueError as e:
+        raise DataError(str(e)) from None
+    path.write_text(json.dumps(sidecar, indent=1, allow_nan=False) + "\n")
+    return path

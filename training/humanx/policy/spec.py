@@ -61,6 +61,11 @@ class PolicySpec:
     actor_key_joints: tuple[str, ...]  # joints of ŷ / y_real observed (the interaction-field set)
     obs_layout: tuple[tuple[str, tuple[int, ...]], ...]  # (name, shape) in order
     slices: dict[str, slice] = field(default_factory=dict)
+    # The reference as observed is moved over the floor so that its pelvis stays within ref_leash m of the body's
+    # (0: off), and the move shrinks back by ref_leash_return m/s: a body a few cm off a still plan is then asked to
+    # stand where it is and come back slowly, not to step back at once (docs/policy/README.md, session 28).
+    ref_leash: float = 0.0
+    ref_leash_return: float = 0.0
 
     @property
     def obs_dim(self) -> int:
@@ -105,6 +110,8 @@ def load_spec(
     lead_max: float = LEAD_MAX,
     ref_offsets: tuple[int, ...] = REF_OFFSETS,
     actor_window: int = ACTOR_WINDOW,
+    ref_leash: float = 0.0,
+    ref_leash_return: float = 0.0,
 ) -> PolicySpec:
     xml_path = Path(xml_path)
     skeleton_path = Path(skeleton_path) if skeleton_path else xml_path.with_name("skeleton.json")
@@ -142,6 +149,7 @@ def load_spec(
     ref_offsets = tuple(int(k) for k in ref_offsets)
     if not ref_offsets or any(k < 1 for k in ref_offsets) or list(ref_offsets) != sorted(set(ref_offsets)):
         raise ValueError(f"ref_offsets {list(ref_offsets)}: need increasing control steps >= 1")
+    leash_json(ref_leash, ref_leash_return)  # rejects negative ones
     layout = _layout(len(joint_names), ref_offsets, actor_window, len(key))
     slices, start = {}, 0
     for name, shape in layout:
@@ -169,7 +177,22 @@ def load_spec(
         actor_key_joints=key,
         obs_layout=layout,
         slices=slices,
+        ref_leash=float(ref_leash),
+        ref_leash_return=float(ref_leash_return),
     )
+
+
+def leash_json(radius: float, return_speed: float) -> dict:
+    """policy.json's observation.ref_leash (PolicySpec.ref_leash): the rule both sides run, and its two numbers."""
+    if not (radius >= 0 and return_speed >= 0):
+        raise ValueError(f"ref_leash radius {radius} m, return speed {return_speed} m/s: need both >= 0")
+    return {
+        "meaning": "each control step, shift -> shift moved toward 0 by at most return_speed / control_hz, then dragged "
+                   "so that |body pelvis - (reference pelvis + shift)| <= radius over the floor (x, y); ref_pos is "
+                   "observed with the shift added; shift = 0 at each (re)start; radius 0: off",
+        "radius": float(radius),
+        "return_speed": float(return_speed),
+    }
 
 
 def spec_to_json(spec: PolicySpec) -> dict:
@@ -203,6 +226,7 @@ def spec_to_json(spec: PolicySpec) -> dict:
             "actor_key_joints": list(spec.actor_key_joints),
             "ref_offsets": list(spec.ref_offsets),
             "actor_window": spec.actor_window,
+            "ref_leash": leash_json(spec.ref_leash, spec.ref_leash_return),
             "normalisation": "inside policy.onnx: feed raw observations",
             "heading": "yaw of the pelvis body's x axis; local = rotate by -yaw about z, origin at the pelvis",
             "rotation_6d": "columns 0 then 1 of each body's rotation matrix in the heading frame (x0 y0 z0 x1 y1 z1)",
