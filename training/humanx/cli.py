@@ -8,6 +8,7 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 MODELS_DIR = REPO_ROOT / "public" / "models"
+POLICY_EVAL_JSON = Path("docs/results/policy-eval.json")
 
 
 class UserError(Exception):
@@ -428,7 +429,8 @@ def cmd_eval_policy(args: argparse.Namespace) -> None:
     if not methods:
         raise UserError("every row is switched off (--no-pd, --no-phc, --no-policy)")
     budget = PolicyBudget(clips=args.clips, assist=args.assist, iv_every=args.iv_every, envs=args.envs, seed=args.seed)
-    out = Path(args.out)
+    # The JSON backs the docs' table: a comparison run that leaves the table alone (--doc '') leaves it alone too.
+    out = Path(args.out) if args.out else (POLICY_EVAL_JSON if args.doc else None)
     try:
         res = evaluate_policies(Path(args.test), xml, methods, budget, out)
     except (DataError, EvalError, PolicyError) as e:
@@ -444,7 +446,7 @@ def cmd_eval_policy(args: argparse.Namespace) -> None:
     if args.doc and update_doc(Path(args.doc), "policy-eval", describe(res, cmd) + table):
         print(f"updated the table in {args.doc}")
     print(table, end="")
-    print(f"wrote {out} in {res['meta']['seconds']:.0f} s")
+    print(f"wrote {out} in {res['meta']['seconds']:.0f} s" if out else f"done in {res['meta']['seconds']:.0f} s")
 
 
 def cmd_eval_recovery(args: argparse.Namespace) -> None:
@@ -614,7 +616,8 @@ def _add_eval_parsers(sub) -> None:
     ep.add_argument("--iv-every", type=int, default=5, help="interpenetration volume on every k-th frame")
     ep.add_argument("--envs", type=int, default=16, help="clips simulated side by side")
     ep.add_argument("--seed", type=int, default=0, help="seed of IV's Monte Carlo points")
-    ep.add_argument("--out", default="docs/results/policy-eval.json", help="JSON: per-method aggregates + per-clip rows")
+    ep.add_argument("--out", help=f"JSON: per-method aggregates + per-clip rows (default {POLICY_EVAL_JSON}, "
+                    "not written with --doc '' unless given)")
     ep.add_argument("--doc", default="docs/results.md", help="also put the table between this file's "
                    "<!-- policy-eval:start/end --> markers ('' = don't)")
     ep.set_defaults(func=cmd_eval_policy)

@@ -172,7 +172,7 @@ def test_the_env_switch_for_actor_collisions_keeps_or_removes_every_reactor_acto
     assert (contacts > 0) == collide
 
 
-def test_malformed_policy_is_an_error_and_the_cli_writes_the_doc_section(archive, tmp_path, capsys):
+def test_malformed_policy_is_an_error_and_the_cli_writes_the_doc_section(archive, tmp_path, capsys, monkeypatch):
     bad = tmp_path / "bad.onnx"
     bad.write_bytes(b"not an onnx graph")
     with pytest.raises(PolicyError, match="bad.onnx"):
@@ -192,6 +192,11 @@ def test_malformed_policy_is_an_error_and_the_cli_writes_the_doc_section(archive
     assert "humanx eval-policy --test" in text and "--clips 1" in text and "collisions are disabled" in text
     assert text.count("not available (no") == 2 and "| PD + assist | 1 |" in text
     assert json.loads((tmp_path / "e.json").read_text())["meta"]["test_clips"] == 1
+    # a comparison run (--doc '') writes no JSON unless asked: the default one backs the docs' table
+    monkeypatch.chdir(tmp_path)
+    assert main(["eval-policy", "--test", str(archive), "--clips", "1", "--iv-every", "30", "--no-phc", "--no-policy",
+                 "--doc", ""]) == 0
+    assert not (tmp_path / "docs").exists() and "done in" in capsys.readouterr().out
 
 
 def test_a_policy_exported_for_other_pd_gains_or_ctrl_ranges_is_refused(archive, tiny_policy, tmp_path):
