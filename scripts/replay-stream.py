@@ -38,7 +38,7 @@ from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import onnx_policy, policy_spec
 from humanx.policy.lookahead import LookaheadTeacher
 from humanx.policy.reference import build_reference_set
-from humanx.policy.spec import FALL_HEAD_FRAC
+from humanx.policy.spec import FALL_HEAD_FRAC, leash_json
 from humanx.policy.streams import StreamError, load_stream, stream_clip, stream_qpos
 from humanx.policy.teacher import BalanceTeacher
 
@@ -62,8 +62,8 @@ def main() -> None:
     ap.add_argument("--leash", type=float, default=None, help="m: the reference's leash radius (default: the sidecar's)")
     ap.add_argument("--leash-return", type=float, default=None, help="m/s: the leash's return speed (default: the sidecar's)")
     args = ap.parse_args()
-    if args.directions < 1 or args.offset < 0 or not args.start < args.to or min(args.leash or 0, args.leash_return or 0) < 0:
-        raise SystemExit("replay-stream: need --directions >= 1, --offset >= 0, --from < --to and a leash >= 0")
+    if args.directions < 1 or args.offset < 0 or not args.start < args.to:
+        raise SystemExit("replay-stream: need --directions >= 1, --offset >= 0 and --from < --to")
     try:
         stream = load_stream(Path(args.stream))
     except StreamError as e:
@@ -71,6 +71,10 @@ def main() -> None:
     spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))
     spec = replace(spec, ref_leash=spec.ref_leash if args.leash is None else args.leash,
                    ref_leash_return=spec.ref_leash_return if args.leash_return is None else args.leash_return)
+    try:
+        leash_json(spec.ref_leash, spec.ref_leash_return)  # the sidecar's check, for the values given here
+    except ValueError as e:
+        raise SystemExit(f"replay-stream: {e}") from None
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
     qpos = stream_qpos(stream, model, spec.fps, int(round(args.hold * spec.fps)))
     first = int(round(args.start * spec.fps))

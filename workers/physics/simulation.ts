@@ -626,22 +626,14 @@ export class Simulation {
     const n = Math.hypot(sh[0], sh[1]), keep = n > 0 ? Math.max(0, 1 - (sp.refLeashReturn * this.controlDt) / n) : 0;
     sh[0] *= keep;
     sh[1] *= keep;
-    const d = this.data, q = this.rootQpos, ex = d.qpos[q] - (rx + sh[0]), ey = d.qpos[q + 1] - (ry + sh[1]);
-    const e = Math.hypot(ex, ey);
-    if (e > sp.refLeash) {
-      sh[0] += ex * (1 - sp.refLeash / e);
-      sh[1] += ey * (1 - sp.refLeash / e);
-    }
+    const d = this.data, q = this.rootQpos;
+    pullWithin(sh, d.qpos[q] - (rx + sh[0]), d.qpos[q + 1] - (ry + sh[1]), sp.refLeash);
   }
 
   /** Keeps the idle anchor within IDLE_LEASH of the pelvis (ground plane). */
   private leashIdleAnchor(): void {
     const d = this.data, q = this.rootQpos, a = this.idleAnchor;
-    const dx = d.qpos[q] - a[0], dy = d.qpos[q + 1] - a[1], r = Math.hypot(dx, dy);
-    if (r > IDLE_LEASH) {
-      a[0] += dx * (1 - IDLE_LEASH / r);
-      a[1] += dy * (1 - IDLE_LEASH / r);
-    }
+    pullWithin(a, d.qpos[q] - a[0], d.qpos[q + 1] - a[1], IDLE_LEASH);
   }
 
   private setIdleAnchor(x: number, y: number, heading: number): void {
@@ -889,6 +881,18 @@ function rotate(w: number, x: number, y: number, z: number, v: ArrayLike<number>
     v[1] + 2 * (w * cy + z * cx - x * cz),
     v[2] + 2 * (w * cz + x * cy - y * cx),
   ];
+}
+
+/**
+ * A ground point p (x, y in p[0], p[1]) that lies (dx, dy) short of the pelvis, moved towards it just enough to be
+ * within `radius` (the idle anchor, the leashed reference's shift).
+ */
+function pullWithin(p: { [i: number]: number }, dx: number, dy: number, radius: number): void {
+  const r = Math.hypot(dx, dy);
+  if (r > radius) {
+    p[0] += dx * (1 - radius / r);
+    p[1] += dy * (1 - radius / r);
+  }
 }
 
 /** Scales v in place to at most `cap` in length; returns its final length. */
