@@ -11,7 +11,9 @@ as the page stands it up.
 stay held?). `--from A --to B` replays only that cut, and `--offset M --directions N` starts it with the body M m
 off the reference's pelvis, in N directions around it (each a run): does a body a few cm off the page's plans stand,
 or walk off as in the page (docs/policy/README.md, session 27)? `--leash R --leash-return V` replays with another
-reference leash than the sidecar's (policy.json's observation.ref_leash; 0: off).
+reference leash than the sidecar's (policy.json's observation.ref_leash; 0: off). The frames ahead that the policy
+observes come from the plan queued at each step, as in the page (`--window stream`: from the plans that replaced it,
+as every replay before 2026-12-23 had them).
 
 One replay is chaotic: a 1.5 % change in one teacher gain moved two recordings' falls before 45 s from
 4 and 7 to 9 and 11. `--seeds N --noise 0.02` replays each controller N times with that much Gaussian noise
@@ -20,7 +22,7 @@ reference's own head is below the fall line (plans that lie down), no fall is co
 
 Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--lookahead]
        [--no-policy] [--hold 0] [--seeds 1] [--noise 0] [--from 0] [--to end] [--offset 0 --directions 1]
-       [--leash R --leash-return V]
+       [--leash R --leash-return V] [--window page|stream]
 Prints, per controller and run: the lowest head height, the largest pelvis distance to the reference,
 and when it fell (head below the fall line); with several runs, the falls of each.
 """
@@ -39,7 +41,7 @@ from humanx.policy.evaluate import onnx_policy, policy_spec
 from humanx.policy.lookahead import LookaheadTeacher
 from humanx.policy.reference import build_reference_set
 from humanx.policy.spec import FALL_HEAD_FRAC, leash_json
-from humanx.policy.streams import StreamError, load_stream, stream_clip, stream_qpos
+from humanx.policy.streams import StreamError, load_stream, stream_clip, stream_qpos, stream_window
 from humanx.policy.teacher import BalanceTeacher
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -60,6 +62,9 @@ def main() -> None:
     ap.add_argument("--offset", type=float, default=0.0, help="m: the body starts this far off the reference's pelvis")
     ap.add_argument("--directions", type=int, default=1, help="with --offset: runs, the offset turned evenly around")
     ap.add_argument("--leash", type=float, default=None, help="m: the reference's leash radius (default: the sidecar's)")
+    ap.add_argument("--window", choices=("page", "stream"), default="page",
+                    help="the reference frames ahead that the policy observes: from the plan queued at each step, as in "
+                         "the page (default), or from the stream's later plans (before 2026-12-23)")
     ap.add_argument("--leash-return", type=float, default=None, help="m/s: the leash's return speed (default: the sidecar's)")
     args = ap.parse_args()
     if args.directions < 1 or args.offset < 0 or not args.start < args.to:
@@ -83,6 +88,8 @@ def main() -> None:
     T = min(len(qpos), int(round(args.to * spec.fps)) + 1) if np.isfinite(args.to) else len(qpos)
     clip = stream_clip(stream, T, spec.fps)
     refs = build_reference_set(model, spec, [clip], qpos=[qpos[:T]])  # the stream is already the sim body's qpos
+    if args.window == "page":
+        refs.window = stream_window(stream, model, spec.fps, spec.ref_offsets, [model.body(n).id for n in spec.joint_names], T)
     print(f"{args.stream}: control steps {first}-{T - 1} ({first / spec.fps:.1f}-{(T - 1) / spec.fps:.1f} s from its first plan, "
           f"{args.hold:g} s of held last frame after it)")
     fall_line = FALL_HEAD_FRAC * spec.height

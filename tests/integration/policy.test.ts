@@ -135,13 +135,17 @@ describe('policy observation and actions = training', () => {
   test('the leash keeps the observed reference within its radius of the body, and lets it go back', () => {
     // a still reference 0.2 m along MuJoCo x from the body, its first frame now
     const st = fx.states[0], r: number = fx.root_qpos, size = 7 + skeleton.nHinges, hinge = sim.hingeQposAddresses();
-    const q = st.ref_qpos[0].map((v: number, i: number) => (i === r ? st.qpos[r] + 0.2 : i === r + 1 ? st.qpos[r + 1] : v));
-    const still = new Float64Array(30 * size);
-    for (let k = 0; k < 30; k++) {
-      fromMujoco(q, r, still, k * size);
-      quatFromMujoco(q, r + 3, still, k * size + 3);
-      hinge.forEach((a, i) => (still[k * size + 7 + i] = q[a]));
-    }
+    const standing = (dx: number) => {
+      const q = st.ref_qpos[0].map((v: number, i: number) => (i === r ? st.qpos[r] + dx : i === r + 1 ? st.qpos[r + 1] : v));
+      const frames = new Float64Array(30 * size);
+      for (let k = 0; k < 30; k++) {
+        fromMujoco(q, r, frames, k * size);
+        quatFromMujoco(q, r + 3, frames, k * size + 3);
+        hinge.forEach((a, i) => (frames[k * size + 7 + i] = q[a]));
+      }
+      return frames;
+    };
+    const still = standing(0.2);
     const gap = (leash: number, back: number, steps: number) => {
       sim.attachPolicy({ ...spec, refLeash: leash, refLeashReturn: back });
       sim.loadMujocoState(st.qpos, st.qvel);
@@ -160,6 +164,16 @@ describe('policy observation and actions = training', () => {
       // the body steps 2 cm towards the reference: 1 cm from the leashed one, which goes back 1 cm a step at 0.3 m/s
       expect(gap(0.03, 0, 2)).toBeCloseTo(0.01, 6);
       expect(gap(0.03, 0.3, 2)).toBeCloseTo(0.02, 6);
+      // then the plan itself comes to the body (the planner follows a displaced body): the shift goes with it,
+      // and does not carry the reference 3 cm past the body
+      gap(0.03, 0, 1);
+      sim.setReference(standing(0), sim.simTime, true);
+      sim.beginStep();
+      const x = sim.policyInputs()!;
+      for (let n = 0; n < spec.refOffsets.length; n++) {
+        const o = n * skeleton.nJoints * 3;
+        expect(Math.hypot(x.refFuture[o] - x.pos[0], x.refFuture[o + 1] - x.pos[1])).toBeCloseTo(0, 6);
+      }
     } finally {
       sim.attachPolicy(spec);
     }

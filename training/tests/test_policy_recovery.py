@@ -120,10 +120,32 @@ def test_the_leash_keeps_the_observed_reference_near_the_body_and_lets_it_go_bac
         env.step(np.zeros((1, len(spec.actuator_names))))
         gap = env.datas[0].xpos[env.pelvis, :2] - (refs.pos[env.frame[0], 0, :2] + env.ref_shift[0])
         assert np.linalg.norm(gap) <= 0.03 + 1e-9
-    # a body back on its reference: the shift shrinks by return speed × dt, no faster
+    # a body standing where the leash moved the reference: the shift shrinks by return speed × dt, no faster
+    here = refs.pos[env.frame[[0]], 0, :2] + [0.05, 0.0]
     env.ref_shift[0] = [0.05, 0.0]
-    env._leash(np.array([0]), refs.pos[env.frame[[0]], 0, :2], dt=0.1)
-    assert env.ref_shift[0] == pytest.approx([0.02, 0.0])
-    env._leash(np.array([0]), refs.pos[env.frame[[0]], 0, :2], dt=0.1)
-    assert env.ref_shift[0] == pytest.approx([0.0, 0.0])
+    for shift in (0.035, 0.02, 0.02):  # then held: the body stands 5 cm off, 3 cm is the most the leash lets it
+        env._leash(np.array([0]), here, dt=0.05)
+        assert env.ref_shift[0] == pytest.approx([shift, 0.0])
     assert not free.ref_shift.any()  # radius 0: off
+
+
+def test_the_leash_does_not_carry_a_reference_that_comes_to_the_body_past_it(model, spec):
+    """The page's planner moves its plans to a displaced body; a shift kept from before would then put the observed
+    reference beyond the body, in the direction it drifted (docs/policy/README.md, session 29)."""
+    still = build_reference_set(model, spec, synthetic_clips(1, 60, seed=5, motion=0.0))
+    leashed = dataclasses.replace(spec, ref_leash=0.03, ref_leash_return=0.0)
+    env = TrackingEnv(leashed, still, EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False))
+    env.start_at(np.array([0]), np.array([[0.15, 0.0, 0.0]]))
+    body = env.datas[0].xpos[env.pelvis, :2].copy()
+    assert env.ref_shift[0] == pytest.approx([0.12, 0.0])
+    # the plan's frames ahead come to the body: those frames are not shifted past it
+    sl, K = spec.slices["ref_pos"], len(spec.ref_offsets)
+    before = env.observe()[0, sl].reshape(K, -1, 3)
+    far = np.array(spec.ref_offsets) >= spec.ref_offsets[-1] // 2
+    env.refs.pos[env.frame[0] + np.array(spec.ref_offsets)[far], :, :2] += body - still.pos[env.frame[0], 0, :2]
+    after = env.observe()[0, sl].reshape(K, -1, 3)
+    assert np.allclose(after[~far], before[~far], atol=1e-5)
+    assert np.allclose(after[far, 0, :2], 0.0, atol=1e-4)  # the reference pelvis is on the body's there, not 0.12 m past
+    # and when the present frame has come to the body, the shift is gone
+    env._leash(np.array([0]), still.pos[env.frame[[0]], 0, :2], dt=0.0)
+    assert np.allclose(env.ref_shift[0], 0.0)

@@ -15,7 +15,8 @@ from humanx.cli import MODELS_DIR
 from humanx.data.clip import REACTOR
 from humanx.policy.reference import build_reference_set, qpos_from_clip, qpos_from_page, synthetic_clips
 from humanx.policy.spec import load_spec
-from humanx.policy.streams import StreamError, load_stream, stream_pieces, stream_qpos, stream_timeline
+from humanx.policy.streams import (StreamError, load_stream, stream_clip, stream_pieces, stream_qpos, stream_timeline,
+                                   stream_window)
 
 FPS = 30.0
 
@@ -69,6 +70,29 @@ def test_each_control_step_follows_the_latest_plan_that_has_started(setup, tmp_p
     for bad in ([qpos[0][:5], None], [qpos[0]]):  # a qpos shorter than its clip; fewer entries than clips
         with pytest.raises(ValueError, match="one qpos array per clip"):
             build_reference_set(model, spec, clips[:1] + a_clip(), bad)
+
+
+def test_the_window_ahead_is_the_plan_queued_then_not_the_one_that_replaced_it(setup):
+    """At step 10 the page's policy sees t+3 and t+9 in the first plan (the second only comes at step 15); at step 14
+    likewise; from step 15 on the second plan's frames; past a plan's end its last frame, as the worker holds it."""
+    spec, model, dofs = setup
+    stream, a, b = make_stream(dofs)
+    bodies = [model.body(n).id for n in spec.joint_names]
+    q = stream_qpos(stream, model, FPS)
+    qa = qpos_from_page(model, dofs, page_frames(a, len(dofs)))
+    w = stream_window(stream, model, FPS, (3, 9), bodies, len(q))
+    data = mujoco.MjData(model)
+
+    def joints(qpos):
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        return data.xpos[bodies]
+
+    refs = build_reference_set(model, spec, [stream_clip(stream, len(q), FPS)], [q])
+    for k, (fa, fb) in {10: (qa[13], qa[19]), 14: (qa[17], qa[23]), 15: (q[18], q[24]), 50: (q[53], q[54])}.items():
+        assert np.allclose(w[k, 0], joints(fa), atol=1e-6) and np.allclose(w[k, 1], joints(fb), atol=1e-6)
+    assert not np.allclose(w[10, 1], refs.pos[19], atol=1e-3)  # the stream's own frame there is the second plan's
+    assert np.allclose(w[15:46, 1], refs.pos[24:55], atol=1e-5)
 
 
 def test_pieces_end_before_the_first_stand_up(setup, tmp_path):

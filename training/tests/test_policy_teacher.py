@@ -155,3 +155,28 @@ def test_a_body_beside_a_still_reference_stands_where_it_is(standing, offset):
     lowest, moved = stand_off(spec, refs, np.array(offset), support=TeacherGains().support)
     assert lowest > 0.95 * 1.5, f"head went down to {lowest:.2f} m"
     assert moved < 0.05, f"pelvis moved {moved:.3f} m from where it stood"
+
+
+def test_with_a_leash_the_teacher_aims_at_the_reference_the_policy_observes(standing):
+    """A body 0.2 m beside a still reference, leash 0.03 m: the teacher's action is the one it gives, without a
+    leash, beside that reference moved by the leash's shift (0.17 m), so DAgger's labels match what the student
+    sees. Without the shift in the teacher they differ (it would step back 0.2 m)."""
+    import dataclasses
+
+    spec, refs = standing
+    cfg = EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False)
+    leashed = TrackingEnv(dataclasses.replace(spec, ref_leash=0.03), refs, cfg)
+    leashed.start_at(np.array([0]), np.array([[0.2, 0.0, 0.0]]))
+    shift = leashed.ref_shift[0].copy()
+    assert shift == pytest.approx([0.17, 0.0])
+    moved = dataclasses.replace(refs, qpos=refs.qpos.copy(), pos=refs.pos.copy())
+    moved.qpos[:, :2] += shift
+    moved.pos[..., :2] += shift.astype(np.float32)
+    free = TrackingEnv(spec, moved, cfg)
+    free.start_at(np.array([0]), np.array([[0.03, 0.0, 0.0]]))
+    assert np.allclose(free.datas[0].qpos, leashed.datas[0].qpos, atol=1e-6)  # the same body, in the same place
+    plain = TrackingEnv(spec, refs, cfg)
+    plain.start_at(np.array([0]), np.array([[0.2, 0.0, 0.0]]))
+    a_leashed, a_free, a_plain = (BalanceTeacher(e).actions() for e in (leashed, free, plain))
+    assert np.abs(a_leashed - a_free).max() < 1e-3 * np.abs(a_free).max()
+    assert np.abs(a_plain - a_free).max() > 0.1 * np.abs(a_free).max()

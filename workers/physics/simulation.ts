@@ -457,8 +457,9 @@ export class Simulation {
         this.writeStandingQpos(fk.qpos, this.idleAnchor[0], this.idleAnchor[1], this.idleAnchor[2]);
       } else {
         toMujoco(f, 0, fk.qpos, q);
-        fk.qpos[q] += sh[0];
-        fk.qpos[q + 1] += sh[1];
+        const k = notPast(sh[0], sh[1], d.qpos[q] - fk.qpos[q], d.qpos[q + 1] - fk.qpos[q + 1]);
+        fk.qpos[q] += k * sh[0];
+        fk.qpos[q + 1] += k * sh[1];
         quatToMujoco(f, 3, fk.qpos, q + 3);
         for (let i = 0; i < this.nH; i++) fk.qpos[this.hingeQpos[i]] = f[7 + i];
       }
@@ -619,15 +620,18 @@ export class Simulation {
 
   /**
    * spec.ref_leash (training/humanx/policy/env.py's _leash): the observed reference's shift shrinks by
-   * refLeashReturn per second, then is dragged until the pelvis is within refLeash of the reference pelvis (rx, ry)
-   * moved by it. A body a few cm beside a still plan then stands where it is instead of stepping back at once.
+   * refLeashReturn per second and to no further than the body (notPast), then is dragged until the pelvis is within
+   * refLeash of the reference pelvis (rx, ry) moved by it. A body a few cm beside a still plan then stands where it is instead of stepping back at once.
    */
   private leashReference(sh: Float64Array, sp: PolicySpec, rx: number, ry: number): void {
     const n = Math.hypot(sh[0], sh[1]), keep = n > 0 ? Math.max(0, 1 - (sp.refLeashReturn * this.controlDt) / n) : 0;
+    const d = this.data, q = this.rootQpos, ex = d.qpos[q] - rx, ey = d.qpos[q + 1] - ry;
     sh[0] *= keep;
     sh[1] *= keep;
-    const d = this.data, q = this.rootQpos;
-    pullWithin(sh, d.qpos[q] - (rx + sh[0]), d.qpos[q + 1] - (ry + sh[1]), sp.refLeash);
+    const k = notPast(sh[0], sh[1], ex, ey);
+    sh[0] *= k;
+    sh[1] *= k;
+    pullWithin(sh, ex - sh[0], ey - sh[1], sp.refLeash);
   }
 
   /** Keeps the idle anchor within IDLE_LEASH of the pelvis (ground plane). */
@@ -887,6 +891,15 @@ function rotate(w: number, x: number, y: number, z: number, v: ArrayLike<number>
  * A ground point p (x, y in p[0], p[1]) that lies (dx, dy) short of the pelvis, moved towards it just enough to be
  * within `radius` (the idle anchor, the leashed reference's shift).
  */
+/**
+ * The share (0..1) of the leash's shift (sx, sy) that moves the reference no further along it than the body is
+ * (ex, ey: body minus reference): when the plan itself comes to a displaced body, the shift goes instead of
+ * carrying the reference past it. Twin of env.py not_past.
+ */
+function notPast(sx: number, sy: number, ex: number, ey: number): number {
+  return Math.min(1, Math.max(0, (ex * sx + ey * sy) / Math.max(sx * sx + sy * sy, 1e-24)));
+}
+
 function pullWithin(p: { [i: number]: number }, dx: number, dy: number, radius: number): void {
   const r = Math.hypot(dx, dy);
   if (r > radius) {

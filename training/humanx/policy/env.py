@@ -62,6 +62,15 @@ class EnvConfig:
     seed: int = 0
 
 
+def not_past(shift: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """The leash's shift (..., 2), shortened so that it moves the reference no further along it than the body is
+    (`offset`: body minus reference, (..., 2)). When the plan itself comes to the body (the page's planner follows a
+    displaced body), the shift goes instead of carrying the reference past the body. Twin of simulation.ts notPast."""
+    n2 = np.sum(shift * shift, axis=-1, keepdims=True)
+    k = np.clip(np.sum(offset * shift, axis=-1, keepdims=True) / np.maximum(n2, 1e-24), 0.0, 1.0)
+    return shift * k
+
+
 def disable_actor_collisions(model: mujoco.MjModel) -> int:
     """Make the actor's kinematic (mocap) geoms collide with nothing; returns how many geoms that is."""
     actor = model.body_mocapid[model.geom_bodyid] >= 0
@@ -236,15 +245,18 @@ class TrackingEnv:
         self._leash(env, st["pos"][env, 0, :2], dt=0.0)
 
     def _leash(self, env: np.ndarray, pelvis_xy: np.ndarray, dt: float) -> None:
-        """spec.ref_leash: the shift shrinks by ref_leash_return·dt, then is dragged until the body's pelvis is within
-        ref_leash of the reference's (moved by it). Twin of the physics worker's leashReference."""
+        """spec.ref_leash: the shift shrinks by ref_leash_return·dt and to no further than the body (`not_past`),
+        then is dragged until the body's pelvis is within ref_leash of the reference's (moved by it). Twin of the
+        physics worker's leashReference."""
         r = self.spec.ref_leash
         if not r:
             return
         s = self.ref_shift[env]
         n = np.linalg.norm(s, axis=-1, keepdims=True)
         s = s * np.maximum(0.0, 1.0 - self.spec.ref_leash_return * dt / np.maximum(n, 1e-12))
-        e = pelvis_xy - (self.refs.pos[self.frame[env], 0, :2] + s)
+        e = pelvis_xy - self.refs.pos[self.frame[env], 0, :2]
+        s = not_past(s, e)
+        e = e - s
         n = np.linalg.norm(e, axis=-1, keepdims=True)
         self.ref_shift[env] = s + e * np.maximum(0.0, 1.0 - r / np.maximum(n, 1e-12))
 
@@ -257,10 +269,11 @@ class TrackingEnv:
         past = np.stack([self._clip_frame(env, o) for o in range(-a + 1, 1)], 1)
         plan = self.refs.actor[past][:, :, self.key]
         real = self.real_hist[:, :, self.key]
-        ref = self.refs.pos[fut]
+        ref = self.refs.pos[fut] if self.refs.window is None else self.refs.window[self.frame[env]]
         if self.spec.ref_leash:
             ref = ref.copy()
-            ref[..., :2] += self.ref_shift[:, None, None]
+            s = self.ref_shift[:, None]  # (n, 1, 2), each frame ahead its own share of it
+            ref[..., :2] += not_past(s, pos[:, None, :2] - ref[:, :, 0, :2])[:, :, None]
         return build_obs(self.spec, self.feat, pos, rot, ref, plan, real)
 
     def _assist(self, st: dict, target: np.ndarray) -> np.ndarray:

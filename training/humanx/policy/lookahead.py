@@ -35,7 +35,7 @@ from .env import EnvConfig, TrackingEnv
 from .teacher import BalanceTeacher, TeacherGains
 
 # the env state that the roll-outs copy besides MjData
-_ENV_STATE = ("clip", "frame", "start", "steps", "mismatch", "real_hist", "feat")
+_ENV_STATE = ("clip", "frame", "start", "steps", "mismatch", "real_hist", "feat", "ref_shift")
 
 
 @dataclass
@@ -96,7 +96,9 @@ class LookaheadTeacher:
             sim.step(self.rollout_teacher.actions())
             sim.transitions.clear()
             pos = np.stack([d.xpos[sim.body_ids] for d in sim.datas])
-            err = np.linalg.norm(pos - env.refs.pos[sim.frame], axis=-1).mean(-1)
+            ref = env.refs.pos[sim.frame].copy()
+            ref[..., :2] += sim.ref_shift[:, None]  # the leashed reference, as the policy observes it
+            err = np.linalg.norm(pos - ref, axis=-1).mean(-1)
             fell = alive & (pos[:, sim.head, 2] < self.fall_line)
             cost += np.where(alive, err, 0.0) + np.where(fell, cfg.fall_cost * (horizon - h), 0.0)
             alive &= ~fell

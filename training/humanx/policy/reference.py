@@ -39,6 +39,9 @@ class ReferenceSet:
     angvel: np.ndarray  # (F, 22, 3)
     actor: np.ndarray  # (F, 22, 3) actor joint positions (the planned ŷ)
     feat: np.ndarray  # (F, self_dim) reactor own-state features (AMP state)
+    # (F, len(ref_offsets), 22, 3): the joints ahead that the tracker observes at each frame, where they are not the
+    # clip's own frames ahead (a page stream, whose plans are replaced before they end: streams.stream_window)
+    window: np.ndarray | None = None
 
     @property
     def clips(self) -> int:

@@ -55,6 +55,25 @@ def stream_qpos(stream: dict, model: mujoco.MjModel, fps: float, hold_frames: in
     return out
 
 
+def stream_window(stream: dict, model: mujoco.MjModel, fps: float, offsets: tuple[int, ...], body_ids: list[int],
+                  frames: int) -> np.ndarray:
+    """(frames, len(offsets), len(body_ids), 3): the reference joints at t+k that the page's policy saw at each
+    control step t. The physics worker samples them from the plan queued *then* (held at its end), not from the
+    plans that replaced it later, as stream_qpos's frames ahead would be (simulation.ts, updatePolicyInputs)."""
+    msgs = [m for m in stream["messages"] if m["type"] == "reference"]
+    plans = [qpos_from_page(model, stream["dofs"], m["data"]) for m in msgs]
+    t0s = np.array([m["t0"] for m in msgs])
+    data, out = mujoco.MjData(model), np.empty((frames, len(offsets), len(body_ids), 3), np.float32)
+    for k in range(frames):
+        t = t0s[0] + k / fps
+        i = int(np.flatnonzero(t0s <= t + 1e-6)[-1])
+        for n, o in enumerate(offsets):
+            data.qpos[:] = plans[i][min(len(plans[i]) - 1, int(round((t - t0s[i]) * fps)) + o)]
+            mujoco.mj_kinematics(model, data)
+            out[k, n] = data.xpos[body_ids]
+    return out
+
+
 def stream_clip(stream: dict, frames: int, fps: float) -> Clip:
     """The captured actor at each of `frames` control steps from the first message's t0 (both people's slots hold
     it: the reactor's come from stream_qpos)."""

@@ -157,11 +157,13 @@ class BalanceTeacher:
         acts = np.zeros((n, m.nu))
         for i, d in enumerate(env.datas):
             f = nxt[i]
+            # the reference as the policy observes it: moved over the floor by the leash (zero without one)
+            shift = env.ref_shift[i]
             load = self.stance(d)
             swing = env.refs.pos[f, self.ankles, 2] > self.ankle_stand + g.lift
             targets = env.refs.pos[f, self.ankles].copy()
-            targets[:, :2] += (g.place * (d.xpos[env.pelvis, :2] - env.refs.qpos[f, :2])
-                               + g.place_vel * (d.qvel[:2] - env.refs.qvel[f, :2]))
+            targets[:, :2] += shift + (g.place * (d.xpos[env.pelvis, :2] - env.refs.qpos[f, :2] - shift)
+                                       + g.place_vel * (d.qvel[:2] - env.refs.qvel[f, :2]))
             targets[:, :2] += self.swing_offset[i]
             stance = (load > 1.0) & ~swing
             if not stance.any():
@@ -171,9 +173,9 @@ class BalanceTeacher:
                 tau += g.feedforward * self.tau_ref[f]
             if stance.any():
                 qref = env.refs.qpos[f].copy()
-                qref[:2] += self.pelvis_offset[i]
+                qref[:2] += shift + self.pelvis_offset[i]
                 if load.sum() > 1.0:
-                    feet = np.stack([d.xpos[leg[1], :2] for leg in self.legs]) - env.refs.pos[f, self.ankles, :2]
+                    feet = np.stack([d.xpos[leg[1], :2] for leg in self.legs]) - env.refs.pos[f, self.ankles, :2] - shift
                     qref[:2] += g.support * (load @ feet) / load.sum()
                 w = self.wrench(d, qref, env.refs.qvel[f])
                 w[2] += g.weight * self.weight + g.kd_z * (env.refs.qvel[f, 2] - d.qvel[2])

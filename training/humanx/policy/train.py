@@ -113,6 +113,11 @@ class PolicyTrainConfig:
     # Control steps ahead at which the policy observes the reactor's reference (spec.REF_OFFSETS if empty). An init
     # checkpoint that observed fewer starts with zero weights on the new ones, so it acts as before.
     ref_offsets: list = field(default_factory=list)
+    # The reference leash (PolicySpec.ref_leash, m, and its return speed, m/s) in training too: the policy observes
+    # the leashed reference and the teachers aim at it, so a student is not taught to step back to a plan that the
+    # page's policy, leashed, no longer sees. The export's sidecar carries it (0: off, the reference itself).
+    ref_leash: float = 0.0
+    ref_leash_return: float = 0.0
     critic_warmup: int = 0  # first PPO iterations that train the critic only (the actor frozen)
     ppo: dict = field(default_factory=dict)  # PPOConfig fields
     env: dict = field(default_factory=dict)  # EnvConfig fields other than CURRICULUM_OWNED
@@ -126,7 +131,8 @@ class PolicyTrainConfig:
 
     def policy_spec(self) -> PolicySpec:
         xml = Path(self.models or MODELS_DIR) / "humanoid.xml"
-        return load_spec(xml, ref_offsets=tuple(self.ref_offsets)) if self.ref_offsets else load_spec(xml)
+        offsets = {"ref_offsets": tuple(self.ref_offsets)} if self.ref_offsets else {}
+        return load_spec(xml, ref_leash=self.ref_leash, ref_leash_return=self.ref_leash_return, **offsets)
 
     def curriculum_config(self) -> Curriculum:
         return Curriculum(**self.curriculum)
@@ -146,8 +152,8 @@ class PolicyTrainConfig:
             if owned:
                 raise ValueError(f"env settings {sorted(owned)} are set by the run/curriculum, not the env block")
             cfg.ppo_config(), cfg.env_config(), cfg.curriculum_config(), cfg.distill_config()  # reject unknown nested keys now
-            if cfg.ref_offsets:
-                cfg.policy_spec()  # reject bad offsets now
+            if cfg.ref_offsets or cfg.ref_leash or cfg.ref_leash_return:
+                cfg.policy_spec()  # reject bad offsets and leashes now
             return cfg
         except (OSError, json.JSONDecodeError, TypeError, ValueError) as e:
             raise DataError(f"{path}: not a policy training config ({e})") from None
