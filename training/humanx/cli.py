@@ -457,10 +457,10 @@ def cmd_eval_recovery(args: argparse.Namespace) -> None:
     xml = Path(args.models) / "humanoid.xml"
     if not xml.is_file():
         raise UserError(f"{xml}: no such file (run `humanx body` first)")
-    if not args.radii or min(args.radii) < 0 or args.directions < 1 or args.seconds <= 0 or args.windows < 1:
-        raise UserError("--radii must be >= 0, --directions and --windows >= 1, --seconds > 0")
+    if not args.radii or min(args.radii) < 0 or args.directions < 1 or args.seconds <= 0 or args.windows < 1 or args.push < 0:
+        raise UserError("--radii and --push must be >= 0, --directions and --windows >= 1, --seconds > 0")
     budget = RecoveryBudget(radii=tuple(args.radii), directions=args.directions, seconds=args.seconds,
-                            windows=args.windows)
+                            windows=args.windows, push=args.push)
     who = {} if args.no_policy else {f"policy {_rel(args.policy)}": Path(args.policy)}
     who |= {TEACHER: None} if args.teacher else {}
     who |= {LOOKAHEAD: None} if args.lookahead else {}
@@ -476,7 +476,8 @@ def cmd_eval_recovery(args: argparse.Namespace) -> None:
                 print(f"{name} | {r['radius_m']:g} | {r['recovered']:.0%} | {r['fell']:.0%} | {r['median_final_m']:.2f}")
     except (DataError, PolicyError, ValueError) as e:
         raise UserError(str(e)) from None
-    print(f"({res['windows']} still windows of {args.seconds:g} s from {_rel(args.test)}, {args.directions} directions each)")
+    pushed = f", the body sliding at {args.push:g} m/s in each" if args.push else ""
+    print(f"({res['windows']} still windows of {args.seconds:g} s from {_rel(args.test)}, {args.directions} directions each{pushed})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -633,6 +634,8 @@ def _add_eval_parsers(sub) -> None:
     er.add_argument("--directions", type=int, default=4, help="directions per radius, around the reference's heading")
     er.add_argument("--seconds", type=float, default=3.0, help="how long each window stands and each run lasts")
     er.add_argument("--windows", type=int, default=24, help="still windows, at most one per clip")
+    er.add_argument("--push", type=float, default=0.0, help="m/s: each run's body also starts sliding over the floor at this "
+                    "speed, in its direction (as after a shove; with --radii 0: started on the reference)")
     er.set_defaults(func=cmd_eval_recovery)
 
 

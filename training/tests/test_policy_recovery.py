@@ -100,7 +100,22 @@ def test_eval_recovery_prints_a_row_per_radius_and_refuses_bad_input_in_one_line
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith(TEACHER)]
     assert [r.split(" | ")[1:3] for r in rows] == [["0", "100%"], ["0.03", "100%"]]
     assert main(args + ["--radii", "-0.1"]) != 0
-    assert "--radii must be >= 0" in capsys.readouterr().err
+    assert "--radii and --push must be >= 0" in capsys.readouterr().err
+    assert main(args + ["--radii", "0", "--push", "-0.2"]) != 0
+    assert "--radii and --push must be >= 0" in capsys.readouterr().err
+    assert main(args + ["--radii", "0", "--push", "0.2"]) == 0
+    assert "sliding at 0.2 m/s" in capsys.readouterr().out
+
+
+def test_a_pushed_start_slides_the_whole_body_and_training_draws_pushes(spec, refs):
+    cfg = EnvConfig(num_envs=2, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False)
+    env = TrackingEnv(spec, refs, cfg)
+    env.start_at(np.array([0, 0]), push=np.array([[0.3, 0.0], [0.0, -0.2]]))
+    v = np.stack([d.qvel[:2] for d in env.datas]) - refs.qvel[env.frame, :2]
+    assert v == pytest.approx(np.array([[0.3, 0.0], [0.0, -0.2]]))
+    pushed = TrackingEnv(spec, refs, dataclasses.replace(cfg, num_envs=64, start_push_prob=0.5, start_push=0.4))
+    speed = np.linalg.norm(np.stack([d.qvel[:2] for d in pushed.datas]) - refs.qvel[pushed.frame, :2], axis=1)
+    assert 16 < np.sum(speed > 1e-9) < 48 and speed.max() <= 0.4 + 1e-9
 
 
 def test_the_leash_keeps_the_observed_reference_near_the_body_and_lets_it_go_back(spec, refs):

@@ -59,6 +59,10 @@ class EnvConfig:
     start_offset_prob: float = 0.0
     start_offset: float = 0.0  # m
     start_yaw: float = 0.0  # rad
+    # A share of training episodes starts with the body sliding over the floor at up to `start_push` m/s (the whole
+    # body, as after a shove): in the page a body that set off at 0.3-0.4 m/s beside a still plan ran on and fell.
+    start_push_prob: float = 0.0
+    start_push: float = 0.0  # m/s
     seed: int = 0
 
 
@@ -195,7 +199,14 @@ class TrackingEnv:
             k, ang = int(moved.sum()), self.rng.uniform(-np.pi, np.pi, int(moved.sum()))
             r = cfg.start_offset * np.sqrt(self.rng.random(k))  # uniform over the disc
             shift[moved] = np.stack([r * np.cos(ang), r * np.sin(ang), self.rng.uniform(-1, 1, k) * cfg.start_yaw], 1)
-        self._begin(env, shift)
+        push = None
+        if cfg.start_push_prob > 0:  # drawn only then, as above
+            pushed = self.rng.random(len(env)) < cfg.start_push_prob
+            k, ang = int(pushed.sum()), self.rng.uniform(-np.pi, np.pi, int(pushed.sum()))
+            v = cfg.start_push * self.rng.random(k)
+            push = np.zeros((len(env), 2))
+            push[pushed] = np.stack([v * np.cos(ang), v * np.sin(ang)], 1)
+        self._begin(env, shift, push)
 
     def set_references(self, refs: ReferenceSet) -> None:
         """Track another reference set from now on; every episode restarts."""
@@ -203,10 +214,11 @@ class TrackingEnv:
         self.transitions = []
         self.reset(np.arange(self.cfg.num_envs))
 
-    def start_at(self, clips: np.ndarray, shift: np.ndarray | None = None, frames: np.ndarray | None = None) -> None:
+    def start_at(self, clips: np.ndarray, shift: np.ndarray | None = None, frames: np.ndarray | None = None,
+                 push: np.ndarray | None = None) -> None:
         """Evaluation: env i restarts at the first frame of clip clips[i] (or `frames`[i] frames into it), y_real
         from that clip (no mismatch); `shift` (N, 3): each body moved from its reference by (dx, dy) m over the
-        floor and turned by dyaw rad."""
+        floor and turned by dyaw rad; `push` (N, 2): m/s added to its ground velocity."""
         clips = np.asarray(clips, dtype=int)
         if clips.shape != (self.cfg.num_envs,) or clips.min() < 0 or clips.max() >= self.refs.clips:
             raise ValueError(f"start_at: need one clip index in [0, {self.refs.clips}) per env ({self.cfg.num_envs})")
@@ -218,11 +230,11 @@ class TrackingEnv:
         self.frame[env] = self.start[env] = self.refs.starts[clips] + into
         self.steps[env] = 0
         self.mismatch[env] = -1
-        self._begin(env, shift)
+        self._begin(env, shift, push)
 
-    def _begin(self, env: np.ndarray, shift: np.ndarray | None = None) -> None:
-        """Put envs at their chosen clip/frame: the reference state (moved by `shift`, (len(env), 3): dx, dy, dyaw),
-        y_real history, features."""
+    def _begin(self, env: np.ndarray, shift: np.ndarray | None = None, push: np.ndarray | None = None) -> None:
+        """Put envs at their chosen clip/frame: the reference state (moved by `shift`, (len(env), 3): dx, dy, dyaw;
+        `push` (len(env), 2): m/s added to the body's ground velocity), y_real history, features."""
         refs, a = self.refs, self.spec.actor_window
         for k in range(a):
             self.real_hist[env, k] = self._real_actor(env, self._clip_frame(env, k - a + 1))
@@ -236,6 +248,8 @@ class TrackingEnv:
                 d.qpos[:2] += shift[k, :2]
                 d.qpos[3:7] = (turn * Rotation.from_quat(d.qpos[[4, 5, 6, 3]])).as_quat()[[3, 0, 1, 2]]
                 d.qvel[:3] = turn.apply(d.qvel[:3])  # the free joint's linear velocity is in the world frame
+            if push is not None:
+                d.qvel[:2] += push[k]
         self._set_actor(env, self.real_hist[env, -1])
         for i in env:
             mujoco.mj_forward(self.model, self.datas[i])

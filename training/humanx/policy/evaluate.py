@@ -192,11 +192,13 @@ def controller(name: str, path: Path | None, xml: Path) -> tuple[PolicySpec, Mak
 
 
 def rollout(spec: PolicySpec, refs: ReferenceSet, make_act: MakeAct, assist: float, envs: int,
-            actor_collisions: bool = False, shifts: np.ndarray | None = None) -> tuple[list[np.ndarray], np.ndarray]:
+            actor_collisions: bool = False, shifts: np.ndarray | None = None,
+            pushes: np.ndarray | None = None) -> tuple[list[np.ndarray], np.ndarray]:
     """Every clip of refs tracked from its first frame to its end -> joint positions (T_c, 22, 3) per clip (MuJoCo
     world; frame 0 the start state) and whether MuJoCo reported an unstable step (bad qacc) in each.
     `make_act` gives the actions for each batch's env (a policy ignores the env: `lambda env: act`).
-    `shifts` (clips, 3): each clip's body started that far off its reference (`TrackingEnv.start_at`)."""
+    `shifts` (clips, 3): each clip's body started that far off its reference, `pushes` (clips, 2): and sliding at
+    that ground velocity (`TrackingEnv.start_at`)."""
     order = np.argsort(refs.lengths, kind="stable")
     trajs: list[np.ndarray | None] = [None] * refs.clips
     unstable = np.zeros(refs.clips, bool)
@@ -204,7 +206,7 @@ def rollout(spec: PolicySpec, refs: ReferenceSet, make_act: MakeAct, assist: flo
         batch = order[b : b + envs]
         env = TrackingEnv(spec, refs, EnvConfig(num_envs=len(batch), assist=assist, actor_noise=0.0, mismatch_prob=0.0,
                                                 auto_reset=False, actor_collisions=actor_collisions))
-        env.start_at(batch, None if shifts is None else shifts[batch])
+        env.start_at(batch, None if shifts is None else shifts[batch], push=None if pushes is None else pushes[batch])
         act = make_act(env)
         length = int(refs.lengths[batch].max())
         pos = np.empty((len(batch), length) + refs.pos.shape[1:])

@@ -35,6 +35,7 @@ class RecoveryBudget:
     windows: int = 24  # still windows, at most one per clip
     still_speed: float = 0.05  # m/s, the reference pelvis's mean ground speed over a window
     near: float = 0.1  # m
+    push: float = 0.0  # m/s: every body also starts sliding at this speed, in its run's direction
     envs: int = 32
 
 
@@ -73,7 +74,8 @@ def offset_recovery(spec: PolicySpec, clips: list[Clip], make_act: MakeAct, budg
     ang = np.arctan2(fwd[:, 1], fwd[:, 0]) + np.array([2 * np.pi * k / budget.directions for _, _, k in runs])
     radius = np.array([r for _, r, _ in runs])
     shifts = np.stack([radius * np.cos(ang), radius * np.sin(ang), np.zeros(len(runs))], 1)
-    trajs, _ = rollout(spec, refs, make_act, 0.0, budget.envs, shifts=shifts)
+    pushes = budget.push * np.stack([np.cos(ang), np.sin(ang)], 1) if budget.push else None
+    trajs, _ = rollout(spec, refs, make_act, 0.0, budget.envs, shifts=shifts, pushes=pushes)
     head = spec.joint_names.index("head")
     fell = np.array([t[:, head, 2].min() < FALL_HEAD_FRAC * spec.height for t in trajs])
     final = np.linalg.norm(np.stack([t[-1, 0, :2] for t in trajs]) - refs.pos[refs.starts + refs.lengths - 1, 0, :2], axis=1)

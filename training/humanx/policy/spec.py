@@ -187,9 +187,11 @@ def leash_json(radius: float, return_speed: float) -> dict:
     if not (radius >= 0 and return_speed >= 0):
         raise ValueError(f"ref_leash radius {radius} m, return speed {return_speed} m/s: need both >= 0")
     return {
-        "meaning": "each control step, shift -> shift moved toward 0 by at most return_speed / control_hz, then dragged "
-                   "so that |body pelvis - (reference pelvis + shift)| <= radius over the floor (x, y); ref_pos is "
-                   "observed with the shift added; shift = 0 at each (re)start; radius 0: off",
+        "meaning": "each control step, shift -> shift moved toward 0 by at most return_speed / control_hz, then "
+                   "shortened to k * shift, k = clip(e . shift / |shift|^2, 0, 1) with e = body pelvis - reference "
+                   "pelvis (never past the body), then dragged so that |body pelvis - (reference pelvis + shift)| <= "
+                   "radius over the floor (x, y); each ref_pos frame is observed with its own k * shift added (e from "
+                   "that frame's pelvis); shift = 0 at each (re)start; radius 0: off",
         "radius": float(radius),
         "return_speed": float(return_speed),
     }
