@@ -621,7 +621,8 @@ export class Simulation {
   /**
    * spec.ref_leash (training/humanx/policy/env.py's _leash): the observed reference's shift shrinks by
    * refLeashReturn per second and to no further than the body (notPast), then is dragged until the pelvis is within
-   * refLeash of the reference pelvis (rx, ry) moved by it. A body a few cm beside a still plan then stands where it is instead of stepping back at once.
+   * refLeash of the reference pelvis (rx, ry) moved by it. A body a few cm beside a still plan then stands where it
+   * is instead of stepping back at once.
    */
   private leashReference(sh: Float64Array, sp: PolicySpec, rx: number, ry: number): void {
     const n = Math.hypot(sh[0], sh[1]), keep = n > 0 ? Math.max(0, 1 - (sp.refLeashReturn * this.controlDt) / n) : 0;
