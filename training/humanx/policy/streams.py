@@ -40,17 +40,28 @@ def first_plan_t0(stream: dict) -> float:
     return next(m["t0"] for m in stream["messages"] if m["type"] == "reference")
 
 
+def _plans(stream: dict, model: mujoco.MjModel) -> tuple[list[np.ndarray], np.ndarray]:
+    """Every reference message's frames as the sim body's qpos, and the messages' t0."""
+    msgs = [m for m in stream["messages"] if m["type"] == "reference"]
+    return [qpos_from_page(model, stream["dofs"], m["data"]) for m in msgs], np.array([m["t0"] for m in msgs])
+
+
+def _queued(plans: list[np.ndarray], t0s: np.ndarray, fps: float, k: int) -> tuple[np.ndarray, int]:
+    """The plan queued at control step k (counted from the first message's t0: the latest that has started), and
+    step k's frame in it."""
+    t = t0s[0] + k / fps
+    i = int(np.flatnonzero(t0s <= t + 1e-6)[-1])
+    return plans[i], int(round((t - t0s[i]) * fps))
+
+
 def stream_qpos(stream: dict, model: mujoco.MjModel, fps: float, hold_frames: int = 0) -> np.ndarray:
     """(T, nq) reactor qpos, one per control step from the first message's t0, then `hold_frames` of the last."""
-    msgs = [m for m in stream["messages"] if m["type"] == "reference"]
-    plans = [qpos_from_page(model, stream["dofs"], m["data"]) for m in msgs]
-    t0s = np.array([m["t0"] for m in msgs])
+    plans, t0s = _plans(stream, model)
     T = int(round((t0s[-1] - t0s[0]) * fps)) + len(plans[-1])
     out = np.zeros((T + hold_frames, model.nq))
     for k in range(T):
-        t = t0s[0] + k / fps
-        i = int(np.flatnonzero(t0s <= t + 1e-6)[-1])
-        out[k] = plans[i][min(len(plans[i]) - 1, int(round((t - t0s[i]) * fps)))]
+        plan, j = _queued(plans, t0s, fps, k)
+        out[k] = plan[min(len(plan) - 1, j)]
     out[T:] = out[T - 1]
     return out
 
@@ -60,15 +71,12 @@ def stream_window(stream: dict, model: mujoco.MjModel, fps: float, offsets: tupl
     """(frames, len(offsets), len(body_ids), 3): the reference joints at t+k that the page's policy saw at each
     control step t. The physics worker samples them from the plan queued *then* (held at its end), not from the
     plans that replaced it later, as stream_qpos's frames ahead would be (simulation.ts, updatePolicyInputs)."""
-    msgs = [m for m in stream["messages"] if m["type"] == "reference"]
-    plans = [qpos_from_page(model, stream["dofs"], m["data"]) for m in msgs]
-    t0s = np.array([m["t0"] for m in msgs])
+    plans, t0s = _plans(stream, model)
     data, out = mujoco.MjData(model), np.empty((frames, len(offsets), len(body_ids), 3), np.float32)
     for k in range(frames):
-        t = t0s[0] + k / fps
-        i = int(np.flatnonzero(t0s <= t + 1e-6)[-1])
+        plan, j = _queued(plans, t0s, fps, k)
         for n, o in enumerate(offsets):
-            data.qpos[:] = plans[i][min(len(plans[i]) - 1, int(round((t - t0s[i]) * fps)) + o)]
+            data.qpos[:] = plan[min(len(plan) - 1, j + o)]
             mujoco.mj_kinematics(model, data)
             out[k, n] = data.xpos[body_ids]
     return out
