@@ -74,6 +74,13 @@ def main() -> None:
             "obs": obs[i].tolist(), "actions": actions[i].tolist(),
             "ctrl": spec.actions_to_ctrl(actions[i], spec.pd_base(*refs.qpos[fut[:2]][:, env.act_qpos])).tolist(),
         })
+    # The actor's reach (observation.actor_reach) on state 0 with both actor windows moved far off: what the browser's
+    # rule must give too (the shipped sidecar may have it off).
+    away, reach = np.array([20.0, -12.0, 0.0]), 3.0
+    env.spec = dataclasses.replace(spec, actor_reach=reach)
+    env.refs = dataclasses.replace(refs, actor=refs.actor + away)
+    env.real_hist += away
+    far_actor = {"state": 0, "away": away.tolist(), "radius": reach, "obs": env.observe()[0].tolist()}
     fixture = {
         "about": "scripts/make-policy-fixture.py: TrackingEnv states (mj_forward-ed), their observation and policy.onnx's "
                  "actions; MuJoCo Z-up; the browser test rebuilds both (workers/physics/policy.ts)",
@@ -82,6 +89,7 @@ def main() -> None:
         "root_qpos": int(model.jnt_qposadr[model.joint("root").id]),
         "lead_max": spec.lead_max,
         "states": states,
+        "far_actor": far_actor,
     }
     Path(args.out).write_text(json.dumps(fixture) + "\n")
     print(f"wrote {args.out} ({len(states)} states, policy {Path(args.policy).name})")

@@ -11,9 +11,10 @@ as the page stands it up.
 stay held?). `--from A --to B` replays only that cut, and `--offset M --directions N` starts it with the body M m
 off the reference's pelvis, in N directions around it (each a run): does a body a few cm off the page's plans stand,
 or walk off as in the page (docs/policy/README.md, session 27)? `--leash R --leash-return V` replays with another
-reference leash than the sidecar's (policy.json's observation.ref_leash; 0: off). The frames ahead that the policy
-observes come from the plan queued at each step, as in the page (`--window stream`: from the plans that replaced it,
-as every replay before 2026-12-23 had them).
+reference leash than the sidecar's (policy.json's observation.ref_leash; 0: off); `--actor-away M` moves the recorded
+actor M m off (a person who walked away), `--reach R` observes it with another reach (observation.actor_reach). The
+frames ahead that the policy observes come from the plan queued at each step, as in the page (`--window stream`: from
+the plans that replaced it, as every replay before 2026-12-23 had them).
 
 One replay is chaotic: a 1.5 % change in one teacher gain moved two recordings' falls before 45 s from
 4 and 7 to 9 and 11. `--seeds N --noise 0.02` replays each controller N times with that much Gaussian noise
@@ -22,7 +23,7 @@ reference's own head is below the fall line (plans that lie down), no fall is co
 
 Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--lookahead]
        [--no-policy] [--hold 0] [--seeds 1] [--noise 0] [--from 0] [--to end] [--offset 0 --directions 1]
-       [--leash R --leash-return V] [--window page|stream]
+       [--leash R --leash-return V] [--actor-away M] [--reach R] [--window page|stream]
 Prints, per controller and run: the lowest head height, the largest pelvis distance to the reference,
 and when it fell (head below the fall line); with several runs, the falls of each.
 """
@@ -40,7 +41,7 @@ from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import onnx_policy, policy_spec
 from humanx.policy.lookahead import LookaheadTeacher
 from humanx.policy.reference import build_reference_set
-from humanx.policy.spec import FALL_HEAD_FRAC, leash_json
+from humanx.policy.spec import FALL_HEAD_FRAC, leash_json, reach_json
 from humanx.policy.streams import StreamError, load_stream, stream_clip, stream_qpos, stream_window
 from humanx.policy.teacher import BalanceTeacher
 
@@ -66,6 +67,8 @@ def main() -> None:
                     help="the reference frames ahead that the policy observes: from the plan queued at each step, as in "
                          "the page (default), or from the stream's later plans (before 2026-12-23)")
     ap.add_argument("--leash-return", type=float, default=None, help="m/s: the leash's return speed (default: the sidecar's)")
+    ap.add_argument("--actor-away", type=float, default=0.0, help="m: the recorded actor moved this far along x (a person who walked off)")
+    ap.add_argument("--reach", type=float, default=None, help="m: the actor's reach (observation.actor_reach; default: the sidecar's)")
     args = ap.parse_args()
     if args.directions < 1 or args.offset < 0 or not args.start < args.to:
         raise SystemExit("replay-stream: need --directions >= 1, --offset >= 0 and --from < --to")
@@ -75,9 +78,11 @@ def main() -> None:
         raise SystemExit(str(e)) from None
     spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))
     spec = replace(spec, ref_leash=spec.ref_leash if args.leash is None else args.leash,
-                   ref_leash_return=spec.ref_leash_return if args.leash_return is None else args.leash_return)
+                   ref_leash_return=spec.ref_leash_return if args.leash_return is None else args.leash_return,
+                   actor_reach=spec.actor_reach if args.reach is None else args.reach)
     try:
-        leash_json(spec.ref_leash, spec.ref_leash_return)  # the sidecar's check, for the values given here
+        leash_json(spec.ref_leash, spec.ref_leash_return)  # the sidecar's checks, for the values given here
+        reach_json(spec.actor_reach)
     except ValueError as e:
         raise SystemExit(f"replay-stream: {e}") from None
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
@@ -88,6 +93,7 @@ def main() -> None:
     T = min(len(qpos), int(round(args.to * spec.fps)) + 1) if np.isfinite(args.to) else len(qpos)
     clip = stream_clip(stream, T, spec.fps)
     refs = build_reference_set(model, spec, [clip], qpos=[qpos[:T]])  # the stream is already the sim body's qpos
+    refs.actor = refs.actor + np.array([args.actor_away, 0.0, 0.0])  # ŷ and y_real both
     if args.window == "page":
         refs.window = stream_window(stream, model, spec.fps, spec.ref_offsets, [model.body(n).id for n in spec.joint_names], T)
     print(f"{args.stream}: control steps {first}-{T - 1} ({first / spec.fps:.1f}-{(T - 1) / spec.fps:.1f} s from its first plan, "

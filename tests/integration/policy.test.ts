@@ -79,6 +79,24 @@ describe('policy observation and actions = training', () => {
     expect(maxDiff(obs, fx.states[(i + 1) % 3].obs)).toBeGreaterThan(0.05);
   });
 
+  test('an actor beyond the reach is observed at its edge, as in training', () => {
+    const far = fx.far_actor, st = fx.states[far.state];
+    load(st);
+    sim.beginStep();
+    const x = sim.policyInputs()!;
+    const moved = (w: number[][][]) => Float64Array.from(w.flat(2), (v, i) => v + far.away[i % 3]);
+    x.actorReal.set(moved(st.actor_real));
+    x.actorPlan.set(moved(st.actor_plan));
+    const obs = new Float32Array(spec.obsSize), unreached = new Float32Array(spec.obsSize);
+    buildObservation({ ...spec, actorReach: far.radius }, x, obs);
+    expect(maxDiff(obs, far.obs)).toBeLessThan(1e-4);
+    buildObservation({ ...spec, actorReach: 0 }, x, unreached);
+    expect(maxDiff(unreached, far.obs), 'without the reach the actor is seen ~20 m off').toBeGreaterThan(10);
+    const bad = structuredClone(sidecarJson);
+    bad.observation.actor_reach = { radius: -1 };
+    expect(() => parsePolicySpec(bad, 'p.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(/actor_reach/);
+  });
+
   test('the actor window follows the actor the physics is given', () => {
     const poses = new Float64Array(skeleton.nBodies * 7);
     for (let b = 0; b < skeleton.nBodies; b++) {

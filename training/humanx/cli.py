@@ -320,6 +320,18 @@ def cmd_policy_leash(args: argparse.Namespace) -> None:
           f"going back at {args.return_speed:g} m/s" if args.radius else f"wrote {path}: no reference leash")
 
 
+def cmd_policy_reach(args: argparse.Namespace) -> None:
+    from .data.clip import DataError
+    from .policy.export import set_reach
+
+    try:
+        path = set_reach(Path(args.policy), args.radius)
+    except DataError as e:
+        raise UserError(str(e)) from None
+    print(f"wrote {path}: an actor farther than {args.radius:g} m observed at {args.radius:g} m" if args.radius
+          else f"wrote {path}: the actor observed wherever it is")
+
+
 def cmd_eval_features(args: argparse.Namespace) -> None:
     import torch
 
@@ -536,6 +548,11 @@ def build_parser() -> argparse.ArgumentParser:
     le.add_argument("--radius", type=float, required=True, help="m; 0: off")
     le.add_argument("--return-speed", type=float, default=0.0, help="m/s at which the shift goes back to 0")
     le.set_defaults(func=cmd_policy_leash)
+    ar = sub.add_parser("policy-reach", help="set how far off the policy may observe the actor "
+                        "(policy.json's observation.actor_reach; read by the page and the evaluation)")
+    ar.add_argument("policy", nargs="?", default=str(MODELS_DIR / "policy.onnx"), help="an exported policy.onnx (its policy.json is rewritten)")
+    ar.add_argument("--radius", type=float, required=True, help="m; 0: off")
+    ar.set_defaults(func=cmd_policy_reach)
     t = sub.add_parser("export-text", help="export the int8 ONNX text encoder + tokenizer and prompts.json")
     t.add_argument("--out", default=str(MODELS_DIR))
     t.set_defaults(func=cmd_export_text)

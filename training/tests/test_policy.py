@@ -17,6 +17,7 @@ from humanx.policy import rewards as R
 from humanx.policy.actor_pose import ActorPlacer
 from humanx.policy.amp import AMPTrainer
 from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.obs import build_obs
 from humanx.policy.reference import build_reference_set, qpos_from_page, synthetic_clips
 from humanx.policy.spec import load_spec, spec_to_json
 
@@ -247,6 +248,41 @@ def test_observation_does_not_change_when_the_scene_turns(model, spec):
         env.step(np.zeros((2, 63)))
         obs.append(env.step(np.zeros((2, 63)))[0])
     assert np.allclose(obs[0], obs[1], atol=2e-3)
+
+
+def test_an_actor_beyond_reach_is_observed_at_its_edge(spec):
+    """actor_reach: both actor windows move together until y_real's centroid is `radius` off; nearer ones stay put."""
+    reach = dataclasses.replace(spec, actor_reach=3.0)
+    rng = np.random.default_rng(3)
+    n, t, k = 4, spec.actor_window, len(spec.actor_key_joints)
+    feat = rng.normal(size=(n, spec.self_dim))
+    root = np.concatenate([rng.normal(size=(n, 2)), np.full((n, 1), 0.9)], axis=1)
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    rot = np.zeros((n, 3, 3))
+    rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = np.cos(yaw), -np.sin(yaw), np.sin(yaw), np.cos(yaw), 1
+    ref = root[:, None, None] + rng.normal(0, 0.3, (n, len(spec.ref_offsets), 22, 3))
+    near = root[:, None, None] + np.array([1.0, 0.5, 0.0]) + rng.normal(0, 0.2, (n, t, k, 3))
+    plan = near + rng.normal(0, 0.1, near.shape)
+
+    def actor(o):  # (plan, real) as observed: local, (n, t, k, 3)
+        a = o[:, reach.slices["actor_plan"].start:reach.slices["actor_real"].stop].reshape(n, 2, t, k, 3)
+        return a[:, 0], a[:, 1]
+
+    o_near = build_obs(reach, feat, root, rot, ref, plan, near)
+    assert np.array_equal(o_near, build_obs(spec, feat, root, rot, ref, plan, near))  # within reach: as without
+    away = np.array([20.0, -12.0, 0.0])
+    o20 = build_obs(reach, feat, root, rot, ref, plan + away, near + away)
+    further = np.zeros((n, 1, 1, 3))  # on along the line from the pelvis through y_real's centroid
+    further[:, 0, 0, :2] = (near + away)[:, -1, :, :2].mean(axis=1) - root[:, :2]
+    o40 = build_obs(reach, feat, root, rot, ref, plan + away + further, near + away + further)
+    assert np.allclose(o20, o40, atol=1e-4)  # past the edge it no longer matters how far
+    p20, r20 = actor(o20)
+    assert np.allclose(np.linalg.norm(r20[:, -1, :, :2].mean(axis=1), axis=1), 3.0, atol=1e-4)
+    assert np.allclose(p20 - r20, actor(o_near)[0] - actor(o_near)[1], atol=1e-4)  # ŷ - y_real kept
+    span = slice(0, reach.slices["actor_plan"].start)
+    assert np.array_equal(o20[:, span], o_near[:, span])  # the rest of the observation untouched
+    far = build_obs(spec, feat, root, rot, ref, plan + away, near + away)
+    assert np.abs(far - o20).max() > 10  # without it the actor is seen 20 m off: the test can fail
 
 
 def test_root_assist_keeps_the_reactor_near_its_reference(spec, refs):

@@ -233,6 +233,24 @@ def test_policy_leash_sets_the_sidecar_that_the_evaluation_reads(tiny_policy, tm
     assert "not a policy sidecar" in capsys.readouterr().err
 
 
+def test_policy_reach_sets_the_sidecar_that_the_evaluation_reads(tiny_policy, tmp_path, capsys):
+    policy = tmp_path / "policy.onnx"
+    policy.write_bytes(tiny_policy.read_bytes())
+    policy.with_suffix(".json").write_text(tiny_policy.with_suffix(".json").read_text())
+    assert policy_spec(XML, policy).actor_reach == 0.0  # exported without one: off
+    main(["policy-reach", str(policy), "--radius", "3"])
+    assert "farther than 3 m" in capsys.readouterr().out
+    assert policy_spec(XML, policy).actor_reach == 3.0
+    before = json.loads(tiny_policy.with_suffix(".json").read_text())
+    after = json.loads(policy.with_suffix(".json").read_text())
+    assert after["observation"]["actor_reach"]["set_by"] == "humanx policy-reach --radius 3"
+    del after["observation"]["actor_reach"], before["observation"]["actor_reach"]
+    assert after == before  # nothing else changed
+    assert main(["policy-reach", str(policy), "--radius", "-1"]) == 2
+    assert "need >= 0" in capsys.readouterr().err
+    assert policy_spec(XML, policy).actor_reach == 3.0  # a refused change leaves the sidecar as it was
+
+
 def test_at_a_failure_the_pelvis_off_its_feet_tells_tipping_from_walking_off():
     spec = load_spec(XML)
     head, ankles = spec.joint_names.index("head"), [spec.joint_names.index(f"{s}_ankle") for s in ("left", "right")]

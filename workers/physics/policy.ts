@@ -39,6 +39,8 @@ export interface PolicySpec {
   refLeash: number;
   /** m/s: how fast that move shrinks back */
   refLeashReturn: number;
+  /** m: the actor windows are observed no farther than this from the pelvis over the floor (0: off; spec.py's actor_reach) */
+  actorReach: number;
   /** per action (= MuJoCo actuator id): its ctrl range */
   ctrlLow: Float64Array;
   ctrlHigh: Float64Array;
@@ -96,6 +98,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
     leadMax: a.lead_max ?? 0,
     refLeash: o.ref_leash?.radius ?? 0,
     refLeashReturn: o.ref_leash?.return_speed ?? 0,
+    actorReach: o.actor_reach?.radius ?? 0,
     ctrlLow: Float64Array.from(range, (r) => r[0]),
     ctrlHigh: Float64Array.from(range, (r) => r[1]),
     layout: layout.map(({ name, start, stop }) => ({ name, start, stop })),
@@ -112,6 +115,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
   if (!(spec.actionScale > 0)) fail('action scale must be positive');
   if (typeof spec.leadMax !== 'number' || !(spec.leadMax >= 0)) fail('action lead_max must be a number >= 0');
   if (!(spec.refLeash >= 0) || !(spec.refLeashReturn >= 0)) fail('ref_leash radius and return_speed must be numbers >= 0');
+  if (!(spec.actorReach >= 0)) fail('actor_reach radius must be a number >= 0');
   if (!(spec.fallHeight > 0)) fail('no fall line (fall_head_fraction × height)');
   return spec;
 }
@@ -157,8 +161,8 @@ export function buildObservation(spec: PolicySpec, x: PolicyInputs, out: Float32
     out[k++] = -s * vx + c * vy;
     out[k++] = vz;
   };
-  const points = (p: Float64Array): void => {
-    for (let i = 0; i < p.length; i += 3) vec(p[i] - ox, p[i + 1] - oy, p[i + 2] - oz);
+  const points = (p: Float64Array, mx = 0, my = 0): void => {
+    for (let i = 0; i < p.length; i += 3) vec(p[i] - ox - mx, p[i + 1] - oy - my, p[i + 2] - oz);
   };
   out[k++] = oz;
   for (let j = 1; j < J; j++) vec(x.pos[3 * j] - ox, x.pos[3 * j + 1] - oy, x.pos[3 * j + 2] - oz);
@@ -170,9 +174,28 @@ export function buildObservation(spec: PolicySpec, x: PolicyInputs, out: Float32
   for (let j = 0; j < J; j++) vec(x.vel[3 * j], x.vel[3 * j + 1], x.vel[3 * j + 2]);
   for (let j = 0; j < J; j++) vec(x.angvel[3 * j], x.angvel[3 * j + 1], x.angvel[3 * j + 2]);
   points(x.refFuture);
-  points(x.actorPlan);
-  points(x.actorReal);
+  const [mx, my] = reachMove(spec, x.actorReal, ox, oy);
+  points(x.actorPlan, mx, my);
+  points(x.actorReal, mx, my);
   if (k !== spec.obsSize) throw new Error(`observation has ${k} floats, policy.json says ${spec.obsSize}`);
+}
+
+/**
+ * spec.actorReach (obs.py's within_reach): the floor move of both actor windows that brings y_real's newest key-joint
+ * centroid to within actorReach of the pelvis (ox, oy); [0, 0] within it or when off.
+ */
+function reachMove(spec: PolicySpec, real: Float64Array, ox: number, oy: number): [number, number] {
+  const nk = spec.keyJoints.length, last = real.length - 3 * nk;
+  if (!spec.actorReach || nk === 0) return [0, 0];
+  let dx = 0, dy = 0;
+  for (let i = 0; i < nk; i++) {
+    dx += real[last + 3 * i] / nk;
+    dy += real[last + 3 * i + 1] / nk;
+  }
+  dx -= ox;
+  dy -= oy;
+  const k = 1 - spec.actorReach / Math.max(Math.hypot(dx, dy), spec.actorReach);
+  return [k * dx, k * dy];
 }
 
 /** policy.onnx in onnxruntime-web (WASM, one thread: it is a small MLP run 30 times a second). */

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import tempfile
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import onnx
@@ -24,7 +25,7 @@ import onnxruntime as ort
 import torch
 from tensordict import TensorDict
 
-from .spec import PolicySpec, leash_json, spec_to_json
+from .spec import PolicySpec, leash_json, reach_json, spec_to_json
 
 MAX_IR_VERSION = 13
 
@@ -165,16 +166,26 @@ def actor_from_onnx(path: Path, member: int | None = None) -> dict[str, np.ndarr
 
 
 def set_leash(onnx_path: Path, radius: float, return_speed: float) -> Path:
-    """Writes the reference leash (PolicySpec.ref_leash) into an exported policy's sidecar, everything else kept. It is
-    how the page and the evaluation present the reference to the policy, not part of the network, so it can be set
-    after training; `humanx eval-policy` and the replays then run with it too."""
+    """The reference leash (PolicySpec.ref_leash) into an exported policy's sidecar (`_set_rule`)."""
+    return _set_rule(onnx_path, "ref_leash", lambda: leash_json(radius, return_speed),
+                     f"humanx policy-leash --radius {radius:g} --return-speed {return_speed:g}")
+
+
+def set_reach(onnx_path: Path, radius: float) -> Path:
+    """The actor's reach (PolicySpec.actor_reach) into an exported policy's sidecar (`_set_rule`)."""
+    return _set_rule(onnx_path, "actor_reach", lambda: reach_json(radius), f"humanx policy-reach --radius {radius:g}")
+
+
+def _set_rule(onnx_path: Path, name: str, block: Callable[[], dict], set_by: str) -> Path:
+    """Writes observation[name] of an exported policy's sidecar, everything else kept. Such a rule is how the page and
+    the evaluation present the inputs to the policy, not part of the network, so it can be set after training;
+    `humanx eval-policy` and the replays then run with it too. A refused value leaves the sidecar as it was."""
     from ..data.clip import DataError
 
     path = Path(onnx_path).with_suffix(".json")
     try:
         sidecar = json.loads(path.read_text())
-        block = {**leash_json(radius, return_speed), "set_by": f"humanx policy-leash --radius {radius:g} --return-speed {return_speed:g}"}
-        sidecar["observation"]["ref_leash"] = block
+        sidecar["observation"][name] = {**block(), "set_by": set_by}
     except (OSError, json.JSONDecodeError, KeyError, TypeError) as e:
         raise DataError(f"{path}: not a policy sidecar ({type(e).__name__}: {e})") from None
     except ValueError as e:

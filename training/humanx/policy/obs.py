@@ -58,6 +58,18 @@ def self_features(pos: np.ndarray, rot: np.ndarray, vel: np.ndarray, angvel: np.
     )
 
 
+def within_reach(radius: float, root_pos: np.ndarray, actor_plan: np.ndarray, actor_real: np.ndarray):
+    """PolicySpec.actor_reach: both actor windows moved over the floor by one vector per env, so that y_real's
+    newest key-joint centroid is at most `radius` from the pelvis (root_pos (N, 3)); unchanged within it or at 0."""
+    if not radius:
+        return actor_plan, actor_real
+    d = actor_real[:, -1, :, :2].mean(axis=1) - root_pos[:, :2]
+    dist = np.linalg.norm(d, axis=1, keepdims=True)
+    move = np.zeros((len(d), 1, 1, 3))
+    move[:, 0, 0, :2] = d * (1.0 - radius / np.maximum(dist, radius))
+    return actor_plan - move, actor_real - move
+
+
 def build_obs(
     spec: PolicySpec,
     self_feat: np.ndarray,
@@ -73,6 +85,7 @@ def build_obs(
     """
     n = self_feat.shape[0]
     inv = heading_inverse(root_rot)
+    actor_plan, actor_real = within_reach(spec.actor_reach, root_pos, actor_plan, actor_real)
     parts = [
         self_feat,
         to_local(ref_future, root_pos, inv).reshape(n, -1),

@@ -66,6 +66,10 @@ class PolicySpec:
     # stand where it is and come back slowly, not to step back at once (docs/policy/README.md, session 28).
     ref_leash: float = 0.0
     ref_leash_return: float = 0.0
+    # Both actor windows (ŷ, y_real) are observed moved over the floor so that the captured actor's newest key-joint
+    # centroid is at most actor_reach m from the reactor's pelvis (0: off). The training clips never put the actor
+    # 4 m away; a person who walks off across the room is then seen at the edge of what the policy knows.
+    actor_reach: float = 0.0
 
     @property
     def obs_dim(self) -> int:
@@ -112,6 +116,7 @@ def load_spec(
     actor_window: int = ACTOR_WINDOW,
     ref_leash: float = 0.0,
     ref_leash_return: float = 0.0,
+    actor_reach: float = 0.0,
 ) -> PolicySpec:
     xml_path = Path(xml_path)
     skeleton_path = Path(skeleton_path) if skeleton_path else xml_path.with_name("skeleton.json")
@@ -150,6 +155,7 @@ def load_spec(
     if not ref_offsets or any(k < 1 for k in ref_offsets) or list(ref_offsets) != sorted(set(ref_offsets)):
         raise ValueError(f"ref_offsets {list(ref_offsets)}: need increasing control steps >= 1")
     leash_json(ref_leash, ref_leash_return)  # rejects negative ones
+    reach_json(actor_reach)
     layout = _layout(len(joint_names), ref_offsets, actor_window, len(key))
     slices, start = {}, 0
     for name, shape in layout:
@@ -179,6 +185,7 @@ def load_spec(
         slices=slices,
         ref_leash=float(ref_leash),
         ref_leash_return=float(ref_leash_return),
+        actor_reach=float(actor_reach),
     )
 
 
@@ -194,6 +201,18 @@ def leash_json(radius: float, return_speed: float) -> dict:
                    "that frame's pelvis); shift = 0 at each (re)start; radius 0: off",
         "radius": float(radius),
         "return_speed": float(return_speed),
+    }
+
+
+def reach_json(radius: float) -> dict:
+    """policy.json's observation.actor_reach (PolicySpec.actor_reach): the rule both sides run, and its number."""
+    if not radius >= 0:
+        raise ValueError(f"actor_reach {radius} m: need >= 0")
+    return {
+        "meaning": "actor_plan and actor_real are observed moved over the floor (x, y) by one vector m = d * (1 - "
+                   "radius / |d|) where |d| > radius (else 0), d = the mean of actor_real's key joints at t minus the "
+                   "reactor's pelvis; radius 0: off",
+        "radius": float(radius),
     }
 
 
@@ -229,6 +248,7 @@ def spec_to_json(spec: PolicySpec) -> dict:
             "ref_offsets": list(spec.ref_offsets),
             "actor_window": spec.actor_window,
             "ref_leash": leash_json(spec.ref_leash, spec.ref_leash_return),
+            "actor_reach": reach_json(spec.actor_reach),
             "normalisation": "inside policy.onnx: feed raw observations",
             "heading": "yaw of the pelvis body's x axis; local = rotate by -yaw about z, origin at the pelvis",
             "rotation_6d": "columns 0 then 1 of each body's rotation matrix in the heading frame (x0 y0 z0 x1 y1 z1)",
