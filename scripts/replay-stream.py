@@ -10,7 +10,7 @@ as the page stands it up.
 `--hold S` appends S seconds of the stream's last frame (does a pose that the stream ends in
 stay held?). `--from A --to B` replays only that cut, and `--offset M --directions N` starts it with the body M m
 off the reference's pelvis, in N directions around it (each a run): does a body a few cm off the page's plans stand,
-or walk off as in the page (docs/policy/README.md, session 27)? `--leash R --leash-return V` replays with another
+or walk off as in the page (docs/policy/README.md, session 27)? `--leash R --leash-return V --leash-anchor J..` replays with another
 reference leash than the sidecar's (policy.json's observation.ref_leash; 0: off); `--actor-away M` moves the recorded
 actor M m off (a person who walked away), `--reach R` observes it with another reach (observation.actor_reach). The
 frames ahead that the policy observes come from the plan queued at each step, as in the page (`--window stream`: from
@@ -23,7 +23,7 @@ reference's own head is below the fall line (plans that lie down), no fall is co
 
 Usage: python scripts/replay-stream.py STREAM.json [--policy public/models/policy.onnx] [--teacher] [--lookahead]
        [--no-policy] [--hold 0] [--seeds 1] [--noise 0] [--from 0] [--to end] [--offset 0 --directions 1]
-       [--leash R --leash-return V] [--actor-away M] [--reach R] [--window page|stream]
+       [--leash R --leash-return V --leash-anchor J..] [--actor-away M] [--reach R] [--window page|stream]
 Prints, per controller and run: the lowest head height, the largest pelvis distance to the reference,
 and when it fell (head below the fall line); with several runs, the falls of each.
 """
@@ -67,6 +67,8 @@ def main() -> None:
                     help="the reference frames ahead that the policy observes: from the plan queued at each step, as in "
                          "the page (default), or from the stream's later plans (before 2026-12-23)")
     ap.add_argument("--leash-return", type=float, default=None, help="m/s: the leash's return speed (default: the sidecar's)")
+    ap.add_argument("--leash-anchor", nargs="+", default=None, metavar="JOINT",
+                    help="the joints the leash measures (default: the sidecar's)")
     ap.add_argument("--actor-away", type=float, default=0.0, help="m: the recorded actor moved this far along x (a person who walked off)")
     ap.add_argument("--reach", type=float, default=None, help="m: the actor's reach (observation.actor_reach; default: the sidecar's)")
     args = ap.parse_args()
@@ -79,9 +81,10 @@ def main() -> None:
     spec = policy_spec(ROOT / "public/models/humanoid.xml", Path(args.policy))
     spec = replace(spec, ref_leash=spec.ref_leash if args.leash is None else args.leash,
                    ref_leash_return=spec.ref_leash_return if args.leash_return is None else args.leash_return,
+                   ref_leash_anchor=spec.ref_leash_anchor if args.leash_anchor is None else tuple(args.leash_anchor),
                    actor_reach=spec.actor_reach if args.reach is None else args.reach)
-    try:
-        leash_json(spec.ref_leash, spec.ref_leash_return)  # the sidecar's checks, for the values given here
+    try:  # the sidecar's checks, for the values given here
+        leash_json(spec.ref_leash, spec.ref_leash_return, spec.ref_leash_anchor, spec.joint_names)
         reach_json(spec.actor_reach)
     except ValueError as e:
         raise SystemExit(f"replay-stream: {e}") from None

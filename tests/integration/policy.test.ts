@@ -200,6 +200,46 @@ describe('policy observation and actions = training', () => {
     expect(() => parsePolicySpec(bad, 'p.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(/ref_leash/);
   });
 
+  test('the leash measures the mean of its anchor joints, body against reference (the ankles: a lean moves nothing)', () => {
+    // the fixture's reference posture (not the body's), still, its pelvis 0.2 m along MuJoCo x from the body's
+    const st = fx.states[0], r: number = fx.root_qpos, size = 7 + skeleton.nHinges, hinge = sim.hingeQposAddresses();
+    const q = st.ref_qpos[0].map((v: number, i: number) => (i === r ? st.qpos[r] + 0.2 : i === r + 1 ? st.qpos[r + 1] : v));
+    const still = new Float64Array(30 * size);
+    for (let k = 0; k < 30; k++) {
+      fromMujoco(q, r, still, k * size);
+      quatFromMujoco(q, r + 3, still, k * size + 3);
+      hinge.forEach((a, i) => (still[k * size + 7 + i] = q[a]));
+    }
+    const ankles = ['left_ankle', 'right_ankle'].map((n) => skeleton.jointNames.indexOf(n));
+    const gapAt = (x: ReturnType<typeof sim.policyInputs> & object, joints: number[]) => {
+      let dx = 0, dy = 0;
+      for (const j of joints) {
+        dx += (x.refFuture[3 * j] - x.pos[3 * j]) / joints.length;
+        dy += (x.refFuture[3 * j + 1] - x.pos[3 * j + 1]) / joints.length;
+      }
+      return Math.hypot(dx, dy);
+    };
+    const leashed = (anchor: number[]) => {
+      sim.attachPolicy({ ...spec, refLeash: 0.03, refLeashReturn: 0, refLeashAnchor: Int32Array.from(anchor) });
+      sim.loadMujocoState(st.qpos, st.qvel);
+      sim.setReference(still, sim.simTime, true);
+      sim.beginStep();
+      return sim.policyInputs()!;
+    };
+    try {
+      const byPelvis = leashed([0]), byAnkles = leashed(ankles);
+      expect(gapAt(byPelvis, [0])).toBeCloseTo(0.03, 6);
+      expect(gapAt(byAnkles, ankles)).toBeCloseTo(0.03, 6);
+      // the two postures differ, so the two anchors leash the reference to different places
+      expect(Math.abs(gapAt(byAnkles, [0]) - 0.03), 'the ankle anchor is not the pelvis').toBeGreaterThan(0.005);
+    } finally {
+      sim.attachPolicy(spec);
+    }
+    const bad = structuredClone(sidecarJson);
+    bad.observation.ref_leash = { radius: 0.03, return_speed: 0, anchor: ['left_toe'] };
+    expect(() => parsePolicySpec(bad, 'p.json', skeleton, sim.actuators(), skeleton.fps)).toThrow(/anchor/);
+  });
+
   test('garbage instead of policy.onnx is a PolicyError', async () => {
     await expect(Policy.load(new Uint8Array([1, 2, 3, 4]), 'models/policy.onnx', spec)).rejects.toThrow(PolicyError);
   });

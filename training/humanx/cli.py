@@ -313,11 +313,12 @@ def cmd_policy_leash(args: argparse.Namespace) -> None:
     from .policy.export import set_leash
 
     try:
-        path = set_leash(Path(args.policy), args.radius, args.return_speed)
+        path = set_leash(Path(args.policy), args.radius, args.return_speed, tuple(args.anchor))
     except DataError as e:
         raise UserError(str(e)) from None
-    print(f"wrote {path}: the observed reference kept within {args.radius:g} m of the body, "
-          f"going back at {args.return_speed:g} m/s" if args.radius else f"wrote {path}: no reference leash")
+    print(f"wrote {path}: the observed reference kept within {args.radius:g} m of the body (measured at "
+          f"{' + '.join(args.anchor)}), going back at {args.return_speed:g} m/s" if args.radius
+          else f"wrote {path}: no reference leash")
 
 
 def cmd_policy_reach(args: argparse.Namespace) -> None:
@@ -547,6 +548,9 @@ def build_parser() -> argparse.ArgumentParser:
     le.add_argument("policy", nargs="?", default=str(MODELS_DIR / "policy.onnx"), help="an exported policy.onnx (its policy.json is rewritten)")
     le.add_argument("--radius", type=float, required=True, help="m; 0: off")
     le.add_argument("--return-speed", type=float, default=0.0, help="m/s at which the shift goes back to 0")
+    le.add_argument("--anchor", nargs="+", default=["pelvis"], metavar="JOINT",
+                    help="the joints whose mean over the floor the leash measures, body against reference "
+                         "(left_ankle right_ankle: a lean over planted feet does not move the reference)")
     le.set_defaults(func=cmd_policy_leash)
     ar = sub.add_parser("policy-reach", help="set how far off the policy may observe the actor "
                         "(policy.json's observation.actor_reach; read by the page and the evaluation)")

@@ -220,7 +220,10 @@ def test_policy_leash_sets_the_sidecar_that_the_evaluation_reads(tiny_policy, tm
     main(["policy-leash", str(policy), "--radius", "0.03", "--return-speed", "0.05"])
     assert "within 0.03 m" in capsys.readouterr().out
     spec = policy_spec(XML, policy)
-    assert (spec.ref_leash, spec.ref_leash_return) == (0.03, 0.05)
+    assert (spec.ref_leash, spec.ref_leash_return, spec.ref_leash_anchor) == (0.03, 0.05, ("pelvis",))
+    main(["policy-leash", str(policy), "--radius", "0.03", "--return-speed", "0.05", "--anchor", "left_ankle", "right_ankle"])
+    assert "left_ankle + right_ankle" in capsys.readouterr().out
+    assert policy_spec(XML, policy).ref_leash_anchor == ("left_ankle", "right_ankle")
     before = json.loads(tiny_policy.with_suffix(".json").read_text())
     after = json.loads(policy.with_suffix(".json").read_text())
     del after["observation"]["ref_leash"], before["observation"]["ref_leash"]
@@ -228,6 +231,8 @@ def test_policy_leash_sets_the_sidecar_that_the_evaluation_reads(tiny_policy, tm
     for bad in (["--radius", "-0.1"], ["--radius", "0.1", "--return-speed", "-1"]):
         assert main(["policy-leash", str(policy), *bad]) == 2
     assert "need both >= 0" in capsys.readouterr().err
+    assert main(["policy-leash", str(policy), "--radius", "0.03", "--anchor", "left_toe"]) == 2
+    assert "anchor ['left_toe']" in capsys.readouterr().err
     assert policy_spec(XML, policy).ref_leash == 0.03  # a refused change leaves the sidecar as it was
     assert main(["policy-leash", str(tmp_path / "none.onnx"), "--radius", "0.03"]) == 2
     assert "not a policy sidecar" in capsys.readouterr().err

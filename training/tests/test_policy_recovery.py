@@ -13,6 +13,7 @@ from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.evaluate import TEACHER, teacher_actions
 from humanx.policy.recovery import RecoveryBudget, offset_recovery, still_windows
 from humanx.policy.reference import build_reference_set, synthetic_clips
+from humanx.policy.spec import leash_json
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +137,7 @@ def test_the_leash_keeps_the_observed_reference_near_the_body_and_lets_it_go_bac
         gap = env.datas[0].xpos[env.pelvis, :2] - (refs.pos[env.frame[0], 0, :2] + env.ref_shift[0])
         assert np.linalg.norm(gap) <= 0.03 + 1e-9
     # a body standing where the leash moved the reference: the shift shrinks by return speed × dt, no faster
-    here = refs.pos[env.frame[[0]], 0, :2] + [0.05, 0.0]
+    here = refs.pos[env.frame[[0]]] + [0.05, 0.0, 0.0]  # the whole body 5 cm along x
     env.ref_shift[0] = [0.05, 0.0]
     for shift in (0.035, 0.02, 0.02):  # then held: the body stands 5 cm off, 3 cm is the most the leash lets it
         env._leash(np.array([0]), here, dt=0.05)
@@ -162,5 +163,33 @@ def test_the_leash_does_not_carry_a_reference_that_comes_to_the_body_past_it(mod
     assert np.allclose(after[~far], before[~far], atol=1e-5)
     assert np.allclose(after[far, 0, :2], 0.0, atol=1e-4)  # the reference pelvis is on the body's there, not 0.12 m past
     # and when the present frame has come to the body, the shift is gone
-    env._leash(np.array([0]), still.pos[env.frame[[0]], 0, :2], dt=0.0)
+    env._leash(np.array([0]), still.pos[env.frame[[0]]], dt=0.0)
     assert np.allclose(env.ref_shift[0], 0.0)
+
+
+def test_the_leash_measures_its_anchor_so_that_a_lean_over_planted_feet_does_not_move_the_reference(model, spec):
+    """Anchored on the pelvis, a body that leaned back over its feet dragged the observed reference back with it, feet
+    and all, and then saw no lean to correct (docs/policy/README.md, session 31); anchored on the ankles it does."""
+    still = build_reference_set(model, spec, synthetic_clips(1, 60, seed=5, motion=0.0))
+    cfg = EnvConfig(num_envs=1, assist=0.0, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False)
+    ankles = ("left_ankle", "right_ankle")
+    envs = {a: TrackingEnv(dataclasses.replace(spec, ref_leash=0.03, ref_leash_return=0.0, ref_leash_anchor=a), still, cfg)
+            for a in (("pelvis",), ankles)}
+    lean = still.pos[envs[ankles].frame[[0]]].copy()
+    moved = np.ones(len(spec.joint_names), bool)
+    moved[[spec.joint_names.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]] = False
+    lean[:, moved, 0] -= 0.1  # everything but the feet 10 cm back
+    for a, env in envs.items():
+        env.start_at(np.array([0]))
+        env._leash(np.array([0]), lean, dt=0.0)
+    assert envs[("pelvis",)].ref_shift[0] == pytest.approx([-0.07, 0.0])
+    assert envs[ankles].ref_shift[0] == pytest.approx([0.0, 0.0])
+    # moved as a whole, both keep their anchor within the radius: the ankles' midpoint 3 cm from the body's
+    env = envs[ankles]
+    env.start_at(np.array([0]), np.array([[0.2, 0.1, 0.0]]))
+    feet = [spec.joint_names.index(n) for n in ankles]
+    body = env.datas[0].xpos[env.body_ids[feet], :2].mean(0)
+    ref = still.pos[env.frame[0], feet, :2].mean(0) + env.ref_shift[0]
+    assert np.linalg.norm(body - ref) == pytest.approx(0.03)
+    with pytest.raises(ValueError, match="anchor"):
+        leash_json(0.03, 0.0, ("no_such_joint",), spec.joint_names)

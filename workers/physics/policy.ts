@@ -39,6 +39,8 @@ export interface PolicySpec {
   refLeash: number;
   /** m/s: how fast that move shrinks back */
   refLeashReturn: number;
+  /** skeleton joints whose mean over the floor the leash measures, body against reference (older sidecars: the pelvis) */
+  refLeashAnchor: Int32Array;
   /** m: the actor windows are observed no farther than this from the pelvis over the floor (0: off; spec.py's actor_reach) */
   actorReach: number;
   /** per action (= MuJoCo actuator id): its ctrl range */
@@ -98,6 +100,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
     leadMax: a.lead_max ?? 0,
     refLeash: o.ref_leash?.radius ?? 0,
     refLeashReturn: o.ref_leash?.return_speed ?? 0,
+    refLeashAnchor: Int32Array.from((o.ref_leash?.anchor as string[] | undefined) ?? ['pelvis'], (n) => skeleton.jointNames.indexOf(n)),
     actorReach: o.actor_reach?.radius ?? 0,
     ctrlLow: Float64Array.from(range, (r) => r[0]),
     ctrlHigh: Float64Array.from(range, (r) => r[1]),
@@ -115,6 +118,7 @@ export function parsePolicySpec(json: unknown, file: string, skeleton: Skeleton,
   if (!(spec.actionScale > 0)) fail('action scale must be positive');
   if (typeof spec.leadMax !== 'number' || !(spec.leadMax >= 0)) fail('action lead_max must be a number >= 0');
   if (!(spec.refLeash >= 0) || !(spec.refLeashReturn >= 0)) fail('ref_leash radius and return_speed must be numbers >= 0');
+  if (!spec.refLeashAnchor.length || spec.refLeashAnchor.some((k) => k < 0)) fail('ref_leash anchor: joints of skeleton.json, at least one');
   if (!(spec.actorReach >= 0)) fail('actor_reach radius must be a number >= 0');
   if (!(spec.fallHeight > 0)) fail('no fall line (fall_head_fraction × height)');
   return spec;

@@ -446,26 +446,32 @@ export class Simulation {
       x.vel[3 * j + 1] = cvel[6 * b + 4] + (wz * rx - wx * rz);
       x.vel[3 * j + 2] = cvel[6 * b + 5] + (wx * ry - wy * rx);
     }
-    const fk = P.fk, f = P.frame, q = this.rootQpos, sh = P.shift;
+    const fk = P.fk, f = P.frame, sh = P.shift, body = this.anchorOf(d.xpos, sp);
     if (sp.refLeash > 0 && this.sampleReference(this.simTime, f, true)) {
-      toMujoco(f, 0, fk.qpos, q);
-      this.leashReference(sh, sp, fk.qpos[q], fk.qpos[q + 1]);
+      this.writeReferenceQpos(f, fk.qpos);
+      this.mj.mj_kinematics(this.model, fk);
+      const ref = this.anchorOf(fk.xpos, sp);
+      this.leashReference(sh, sp, body[0] - ref[0], body[1] - ref[1]);
     } else sh.fill(0);
     sp.refOffsets.forEach((k, n) => {
-      if (!this.sampleReference(this.simTime + k * this.controlDt, f, true)) {
-        // idle: standing in the default pose at the anchor
-        this.writeStandingQpos(fk.qpos, this.idleAnchor[0], this.idleAnchor[1], this.idleAnchor[2]);
-      } else {
-        toMujoco(f, 0, fk.qpos, q);
-        const k = notPast(sh[0], sh[1], d.qpos[q] - fk.qpos[q], d.qpos[q + 1] - fk.qpos[q + 1]);
-        fk.qpos[q] += k * sh[0];
-        fk.qpos[q + 1] += k * sh[1];
-        quatToMujoco(f, 3, fk.qpos, q + 3);
-        for (let i = 0; i < this.nH; i++) fk.qpos[this.hingeQpos[i]] = f[7 + i];
-      }
+      const idle = !this.sampleReference(this.simTime + k * this.controlDt, f, true);
+      // idle: standing in the default pose at the anchor
+      if (idle) this.writeStandingQpos(fk.qpos, this.idleAnchor[0], this.idleAnchor[1], this.idleAnchor[2]);
+      else this.writeReferenceQpos(f, fk.qpos);
       this.mj.mj_kinematics(this.model, fk);
       const fx = fk.xpos, o = n * J * 3;
-      for (let j = 0; j < J; j++) for (let i = 0; i < 3; i++) x.refFuture[o + 3 * j + i] = fx[3 * this.reactorBody[j] + i];
+      // a move over the floor commutes with the kinematics: the frame's own share of the shift is added after it
+      let mx = 0, my = 0;
+      if (!idle) {
+        const ref = this.anchorOf(fx, sp), share = notPast(sh[0], sh[1], body[0] - ref[0], body[1] - ref[1]);
+        [mx, my] = [share * sh[0], share * sh[1]];
+      }
+      for (let j = 0; j < J; j++) {
+        const b = 3 * this.reactorBody[j], r = o + 3 * j;
+        x.refFuture[r] = fx[b] + mx;
+        x.refFuture[r + 1] = fx[b + 1] + my;
+        x.refFuture[r + 2] = fx[b + 2];
+      }
     });
     // y_real and ŷ: the captured and the planned actor's key joints now, appended to their
     // windows (the first step fills them). Where no plan covers the present, ŷ = y_real (w = 0).
@@ -620,19 +626,36 @@ export class Simulation {
 
   /**
    * spec.ref_leash (training/humanx/policy/env.py's _leash): the observed reference's shift shrinks by
-   * refLeashReturn per second and to no further than the body (notPast), then is dragged until the pelvis is within
-   * refLeash of the reference pelvis (rx, ry) moved by it. A body a few cm beside a still plan then stands where it
-   * is instead of stepping back at once.
+   * refLeashReturn per second and to no further than the body (notPast), then is dragged until the body's leash
+   * anchor is within refLeash of the reference's moved by it; (ex, ey) = body anchor minus reference anchor. A body a
+   * few cm beside a still plan then stands where it is instead of stepping back at once.
    */
-  private leashReference(sh: Float64Array, sp: PolicySpec, rx: number, ry: number): void {
+  private leashReference(sh: Float64Array, sp: PolicySpec, ex: number, ey: number): void {
     const n = Math.hypot(sh[0], sh[1]), keep = n > 0 ? Math.max(0, 1 - (sp.refLeashReturn * this.controlDt) / n) : 0;
-    const d = this.data, q = this.rootQpos, ex = d.qpos[q] - rx, ey = d.qpos[q + 1] - ry;
     sh[0] *= keep;
     sh[1] *= keep;
     const k = notPast(sh[0], sh[1], ex, ey);
     sh[0] *= k;
     sh[1] *= k;
     pullWithin(sh, ex - sh[0], ey - sh[1], sp.refLeash);
+  }
+
+  /** The ground point (MuJoCo x, y) the leash measures in a pose: the mean of spec.refLeashAnchor's joints in xpos. */
+  private anchorOf(xpos: Float64Array, sp: PolicySpec): [number, number] {
+    let ax = 0, ay = 0;
+    for (const j of sp.refLeashAnchor) {
+      ax += xpos[3 * this.reactorBody[j]];
+      ay += xpos[3 * this.reactorBody[j] + 1];
+    }
+    return [ax / sp.refLeashAnchor.length, ay / sp.refLeashAnchor.length];
+  }
+
+  /** A reference frame (Y-up root pose + hinges) as the sim body's qpos. */
+  private writeReferenceQpos(f: Float64Array, qpos: Float64Array): void {
+    const q = this.rootQpos;
+    toMujoco(f, 0, qpos, q);
+    quatToMujoco(f, 3, qpos, q + 3);
+    for (let i = 0; i < this.nH; i++) qpos[this.hingeQpos[i]] = f[7 + i];
   }
 
   /** Keeps the idle anchor within IDLE_LEASH of the pelvis (ground plane). */

@@ -107,6 +107,7 @@ class TrackingEnv:
         self.pelvis = self.body_ids[0]
         self.head = spec.joint_names.index("head")
         self.key = np.array([spec.joint_names.index(n) for n in spec.actor_key_joints])
+        self.leash_anchor = np.array([spec.joint_names.index(n) for n in spec.ref_leash_anchor])
         self.act_qpos = m.jnt_qposadr[m.actuator_trnid[:, 0]]  # qpos address of each actuator's hinge
         self.default_ground = self._default_ground()
 
@@ -256,19 +257,23 @@ class TrackingEnv:
         st = self._gather()
         self.feat[env] = self_features(st["pos"][env], st["rot"][env], st["vel"][env], st["angvel"][env])
         self.ref_shift[env] = 0.0
-        self._leash(env, st["pos"][env, 0, :2], dt=0.0)
+        self._leash(env, st["pos"][env], dt=0.0)
 
-    def _leash(self, env: np.ndarray, pelvis_xy: np.ndarray, dt: float) -> None:
+    def _anchor(self, pos: np.ndarray) -> np.ndarray:
+        """(..., 2): the ground point the leash measures in poses (..., J, 3), spec.ref_leash_anchor's mean."""
+        return pos[..., self.leash_anchor, :2].mean(-2)
+
+    def _leash(self, env: np.ndarray, pos: np.ndarray, dt: float) -> None:
         """spec.ref_leash: the shift shrinks by ref_leash_return·dt and to no further than the body (`not_past`),
-        then is dragged until the body's pelvis is within ref_leash of the reference's (moved by it). Twin of the
-        physics worker's leashReference."""
+        then is dragged until the body's anchor (`pos`: its joints) is within ref_leash of the reference's (moved by
+        it). Twin of the physics worker's leashReference."""
         r = self.spec.ref_leash
         if not r:
             return
         s = self.ref_shift[env]
         n = np.linalg.norm(s, axis=-1, keepdims=True)
         s = s * np.maximum(0.0, 1.0 - self.spec.ref_leash_return * dt / np.maximum(n, 1e-12))
-        e = pelvis_xy - self.refs.pos[self.frame[env], 0, :2]
+        e = self._anchor(pos) - self._anchor(self.refs.pos[self.frame[env]])
         s = not_past(s, e)
         e = e - s
         n = np.linalg.norm(e, axis=-1, keepdims=True)
@@ -287,7 +292,8 @@ class TrackingEnv:
         if self.spec.ref_leash:
             ref = ref.copy()
             s = self.ref_shift[:, None]  # (n, 1, 2), each frame ahead its own share of it
-            ref[..., :2] += not_past(s, pos[:, None, :2] - ref[:, :, 0, :2])[:, :, None]
+            body = np.stack([d.xpos[self.body_ids[self.leash_anchor], :2].mean(0) for d in self.datas])
+            ref[..., :2] += not_past(s, body[:, None] - self._anchor(ref))[:, :, None]
         return build_obs(self.spec, self.feat, pos, rot, ref, plan, real)
 
     def _assist(self, st: dict, target: np.ndarray) -> np.ndarray:
@@ -321,7 +327,7 @@ class TrackingEnv:
         finite = np.all(np.isfinite(st["pos"].reshape(n, -1)), 1) & np.all(np.isfinite(st["vel"].reshape(n, -1)), 1)
         for k in st:
             st[k][~finite] = 0.0
-        self._leash(env, st["pos"][:, 0, :2], dt=1.0 / spec.fps)
+        self._leash(env, st["pos"], dt=1.0 / spec.fps)
         feat = self_features(st["pos"], st["rot"], st["vel"], st["angvel"])
         pairs = np.concatenate([self.feat, feat], 1)
         self.transitions.append(pairs)

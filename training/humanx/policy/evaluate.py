@@ -108,6 +108,7 @@ def policy_spec(xml: Path, onnx_path: Path) -> PolicySpec:
                          ref_offsets=tuple(offsets), actor_window=int(obs["actor_window"]),
                          ref_leash=float(obs.get("ref_leash", {}).get("radius", 0.0)),
                          ref_leash_return=float(obs.get("ref_leash", {}).get("return_speed", 0.0)),
+                         ref_leash_anchor=tuple(obs.get("ref_leash", {}).get("anchor", ["pelvis"])),
                          actor_reach=float(obs.get("actor_reach", {}).get("radius", 0.0)))
         size, actuators = int(obs["size"]), list(act["actuators"])
         kp, ctrl_range = np.asarray(act["kp"], float), np.asarray(act["ctrl_range"], float)

@@ -165,18 +165,19 @@ def actor_from_onnx(path: Path, member: int | None = None) -> dict[str, np.ndarr
     return actor
 
 
-def set_leash(onnx_path: Path, radius: float, return_speed: float) -> Path:
+def set_leash(onnx_path: Path, radius: float, return_speed: float, anchor: tuple[str, ...] = ("pelvis",)) -> Path:
     """The reference leash (PolicySpec.ref_leash) into an exported policy's sidecar (`_set_rule`)."""
-    return _set_rule(onnx_path, "ref_leash", lambda: leash_json(radius, return_speed),
-                     f"humanx policy-leash --radius {radius:g} --return-speed {return_speed:g}")
+    return _set_rule(onnx_path, "ref_leash",
+                     lambda s: leash_json(radius, return_speed, anchor, tuple(s["observation"]["joints"])),
+                     f"humanx policy-leash --radius {radius:g} --return-speed {return_speed:g} --anchor {' '.join(anchor)}")
 
 
 def set_reach(onnx_path: Path, radius: float) -> Path:
     """The actor's reach (PolicySpec.actor_reach) into an exported policy's sidecar (`_set_rule`)."""
-    return _set_rule(onnx_path, "actor_reach", lambda: reach_json(radius), f"humanx policy-reach --radius {radius:g}")
+    return _set_rule(onnx_path, "actor_reach", lambda _: reach_json(radius), f"humanx policy-reach --radius {radius:g}")
 
 
-def _set_rule(onnx_path: Path, name: str, block: Callable[[], dict], set_by: str) -> Path:
+def _set_rule(onnx_path: Path, name: str, block: Callable[[dict], dict], set_by: str) -> Path:
     """Writes observation[name] of an exported policy's sidecar, everything else kept. Such a rule is how the page and
     the evaluation present the inputs to the policy, not part of the network, so it can be set after training;
     `humanx eval-policy` and the replays then run with it too. A refused value leaves the sidecar as it was."""
@@ -185,7 +186,7 @@ def _set_rule(onnx_path: Path, name: str, block: Callable[[], dict], set_by: str
     path = Path(onnx_path).with_suffix(".json")
     try:
         sidecar = json.loads(path.read_text())
-        sidecar["observation"][name] = {**block(), "set_by": set_by}
+        sidecar["observation"][name] = {**block(sidecar), "set_by": set_by}
     except (OSError, json.JSONDecodeError, KeyError, TypeError) as e:
         raise DataError(f"{path}: not a policy sidecar ({type(e).__name__}: {e})") from None
     except ValueError as e:

@@ -61,11 +61,15 @@ class PolicySpec:
     actor_key_joints: tuple[str, ...]  # joints of ŷ / y_real observed (the interaction-field set)
     obs_layout: tuple[tuple[str, tuple[int, ...]], ...]  # (name, shape) in order
     slices: dict[str, slice] = field(default_factory=dict)
-    # The reference as observed is moved over the floor so that its pelvis stays within ref_leash m of the body's
-    # (0: off), and the move shrinks back by ref_leash_return m/s: a body a few cm off a still plan is then asked to
-    # stand where it is and come back slowly, not to step back at once (docs/policy/README.md, session 28).
+    # The reference as observed is moved over the floor so that its anchor (the mean of ref_leash_anchor's joints)
+    # stays within ref_leash m of the body's (0: off), and the move shrinks back by ref_leash_return m/s: a body a few
+    # cm off a still plan is then asked to stand where it is and come back slowly, not to step back at once
+    # (docs/policy/README.md, session 28). Anchored on the ankles, a body that leans back over planted feet still
+    # sees the reference's pelvis ahead of its own; anchored on the pelvis the lean dragged the reference back with
+    # it (session 31).
     ref_leash: float = 0.0
     ref_leash_return: float = 0.0
+    ref_leash_anchor: tuple[str, ...] = ("pelvis",)
     # Both actor windows (ŷ, y_real) are observed moved over the floor so that the captured actor's newest key-joint
     # centroid is at most actor_reach m from the reactor's pelvis (0: off). The training clips never put the actor
     # 4 m away; a person who walks off across the room is then seen at the edge of what the policy knows.
@@ -117,6 +121,7 @@ def load_spec(
     ref_leash: float = 0.0,
     ref_leash_return: float = 0.0,
     actor_reach: float = 0.0,
+    ref_leash_anchor: tuple[str, ...] = ("pelvis",),
 ) -> PolicySpec:
     xml_path = Path(xml_path)
     skeleton_path = Path(skeleton_path) if skeleton_path else xml_path.with_name("skeleton.json")
@@ -154,7 +159,7 @@ def load_spec(
     ref_offsets = tuple(int(k) for k in ref_offsets)
     if not ref_offsets or any(k < 1 for k in ref_offsets) or list(ref_offsets) != sorted(set(ref_offsets)):
         raise ValueError(f"ref_offsets {list(ref_offsets)}: need increasing control steps >= 1")
-    leash_json(ref_leash, ref_leash_return)  # rejects negative ones
+    leash_json(ref_leash, ref_leash_return, ref_leash_anchor, joint_names)  # rejects negative ones, unknown joints
     reach_json(actor_reach)
     layout = _layout(len(joint_names), ref_offsets, actor_window, len(key))
     slices, start = {}, 0
@@ -185,22 +190,29 @@ def load_spec(
         slices=slices,
         ref_leash=float(ref_leash),
         ref_leash_return=float(ref_leash_return),
+        ref_leash_anchor=tuple(ref_leash_anchor),
         actor_reach=float(actor_reach),
     )
 
 
-def leash_json(radius: float, return_speed: float) -> dict:
-    """policy.json's observation.ref_leash (PolicySpec.ref_leash): the rule both sides run, and its two numbers."""
+def leash_json(radius: float, return_speed: float, anchor: tuple[str, ...] = ("pelvis",),
+               joints: tuple[str, ...] | None = None) -> dict:
+    """policy.json's observation.ref_leash (PolicySpec.ref_leash): the rule both sides run, its two numbers and the
+    joints it measures (checked against `joints` where given)."""
     if not (radius >= 0 and return_speed >= 0):
         raise ValueError(f"ref_leash radius {radius} m, return speed {return_speed} m/s: need both >= 0")
+    if not anchor or (joints is not None and any(j not in joints for j in anchor)):
+        raise ValueError(f"ref_leash anchor {list(anchor)}: need one or more of the skeleton's joints")
     return {
-        "meaning": "each control step, shift -> shift moved toward 0 by at most return_speed / control_hz, then "
-                   "shortened to k * shift, k = clip(e . shift / |shift|^2, 0, 1) with e = body pelvis - reference "
-                   "pelvis (never past the body), then dragged so that |body pelvis - (reference pelvis + shift)| <= "
-                   "radius over the floor (x, y); each ref_pos frame is observed with its own k * shift added (e from "
-                   "that frame's pelvis); shift = 0 at each (re)start; radius 0: off",
+        "meaning": "a pose's anchor = the mean over the floor (x, y) of its `anchor` joints; each control step, shift "
+                   "-> shift moved toward 0 by at most return_speed / control_hz, then shortened to k * shift, k = "
+                   "clip(e . shift / |shift|^2, 0, 1) with e = body anchor - reference anchor (never past the body), "
+                   "then dragged so that |body anchor - (reference anchor + shift)| <= radius; each ref_pos frame is "
+                   "observed with its own k * shift added (e from that frame's anchor); shift = 0 at each (re)start; "
+                   "radius 0: off",
         "radius": float(radius),
         "return_speed": float(return_speed),
+        "anchor": list(anchor),
     }
 
 
@@ -247,7 +259,7 @@ def spec_to_json(spec: PolicySpec) -> dict:
             "actor_key_joints": list(spec.actor_key_joints),
             "ref_offsets": list(spec.ref_offsets),
             "actor_window": spec.actor_window,
-            "ref_leash": leash_json(spec.ref_leash, spec.ref_leash_return),
+            "ref_leash": leash_json(spec.ref_leash, spec.ref_leash_return, spec.ref_leash_anchor),
             "actor_reach": reach_json(spec.actor_reach),
             "normalisation": "inside policy.onnx: feed raw observations",
             "heading": "yaw of the pelvis body's x axis; local = rotate by -yaw about z, origin at the pelvis",

@@ -118,6 +118,7 @@ class PolicyTrainConfig:
     # page's policy, leashed, no longer sees. The export's sidecar carries it (0: off, the reference itself).
     ref_leash: float = 0.0
     ref_leash_return: float = 0.0
+    ref_leash_anchor: list = field(default_factory=lambda: ["pelvis"])  # PolicySpec.ref_leash_anchor
     actor_reach: float = 0.0  # PolicySpec.actor_reach, m (0: off), as ref_leash: observed in training, in the sidecar
     critic_warmup: int = 0  # first PPO iterations that train the critic only (the actor frozen)
     ppo: dict = field(default_factory=dict)  # PPOConfig fields
@@ -134,7 +135,7 @@ class PolicyTrainConfig:
         xml = Path(self.models or MODELS_DIR) / "humanoid.xml"
         offsets = {"ref_offsets": tuple(self.ref_offsets)} if self.ref_offsets else {}
         return load_spec(xml, ref_leash=self.ref_leash, ref_leash_return=self.ref_leash_return,
-                         actor_reach=self.actor_reach, **offsets)
+                         ref_leash_anchor=tuple(self.ref_leash_anchor), actor_reach=self.actor_reach, **offsets)
 
     def curriculum_config(self) -> Curriculum:
         return Curriculum(**self.curriculum)
@@ -154,7 +155,7 @@ class PolicyTrainConfig:
             if owned:
                 raise ValueError(f"env settings {sorted(owned)} are set by the run/curriculum, not the env block")
             cfg.ppo_config(), cfg.env_config(), cfg.curriculum_config(), cfg.distill_config()  # reject unknown nested keys now
-            if cfg.ref_offsets or cfg.ref_leash or cfg.ref_leash_return or cfg.actor_reach:
+            if cfg.ref_offsets or cfg.ref_leash or cfg.ref_leash_return or cfg.actor_reach or cfg.ref_leash_anchor != ["pelvis"]:
                 cfg.policy_spec()  # reject bad offsets, leashes and reaches now
             return cfg
         except (OSError, json.JSONDecodeError, TypeError, ValueError) as e:
