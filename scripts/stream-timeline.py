@@ -2,8 +2,8 @@
 
 A replay (scripts/replay-stream.py) asks what another controller would do on the recorded references; this asks what
 the recorded body did. Per window of seconds: the reference's pelvis speed and its highest ankle (a step), the
-simulated pelvis's speed and its horizontal distance from the reference's, the actor's nearest approach and the
-stand-ups so far. Read a fall backwards from its stand-up: whether the body left a still reference (it walked off)
+simulated pelvis's speed and its horizontal distance from the reference's, the actor's nearest approach, the share
+of the reference's frames with a foot sliding on the floor, and the stand-ups so far. Read a fall backwards from its stand-up: whether the body left a still reference (it walked off)
 or could not follow a moving one (it lagged), and how near the actor was.
 
 Usage: python scripts/stream-timeline.py STREAM.json [--from 0] [--to end] [--window 1]
@@ -36,10 +36,11 @@ def main() -> None:
         raise SystemExit(str(e)) from None
     spec = load_spec(ROOT / "public/models/humanoid.xml")
     rows = stream_timeline(stream, mujoco.MjModel.from_xml_path(spec.xml_path), spec.fps, args.window)
-    print("    s | ref pelvis m/s | ref ankle up cm | body m/s | body-ref m | actor m | stand-ups")
+    print("    s | ref pelvis m/s | ref ankle up cm | ref foot slides | body m/s | body-ref m | actor m | stand-ups")
     for r in rows:
         if args.start <= r["t"] < args.to:
-            print(f"{r['t']:5.1f} | {r['ref_speed']:14.2f} | {100 * r['ref_ankle_up']:15.1f} | {r['body_speed']:8.2f} | "
+            print(f"{r['t']:5.1f} | {r['ref_speed']:14.2f} | {100 * r['ref_ankle_up']:15.1f} | "
+                  f"{100 * r['ref_foot_slide']:14.0f}% | {r['body_speed']:8.2f} | "
                   f"{r['body_ref']:10.2f} | {r['actor']:7.2f} | {r['standups']:9d}")
 
 

@@ -172,3 +172,18 @@ def test_the_timeline_shows_a_body_walking_off_a_still_reference(setup):
         assert r["body_ref"] == pytest.approx(0.3 * (i + 1 - 1 / 20), abs=1e-6)  # the window's last sample
         assert r["actor"] == pytest.approx(np.hypot(1.0, 0.3 * i), abs=1e-6)  # its first sample
     assert [r["standups"] for r in rows] == [0, 0, 1, 1]
+    assert all(r["ref_foot_slide"] == 0.0 for r in rows)  # a still reference's feet stay put
+
+
+def test_the_timeline_shows_a_reference_whose_planted_foot_slides(setup):
+    """A reference standing 2 s, then the same frame sliding over the floor at 0.3 m/s for 2 s (feet and all, as a plan
+    that comes to a displaced body moves a planted foot): no slide in the first two windows, every frame of the last."""
+    spec, model, dofs = setup
+    (a,) = synthetic_clips(1, 40, seed=4)
+    frames = np.repeat(page_frames(a, len(dofs))[:1], 120, 0)
+    frames[60:, 2] += 0.3 * np.arange(60) / FPS  # Y-up z: over the floor
+    trace = [{"t": 5.0 + k / 20, "reactor": [[0.0, 0.9, 0.0]] * 22, "actor": [[0.0, 0.9, 2.0]] * 22, "resets": 0}
+             for k in range(80)]
+    stream = {"dofs": dofs, "messages": [{"type": "reference", "t0": 5.0, "data": frames.ravel().tolist()}], "trace": trace}
+    slide = [r["ref_foot_slide"] for r in stream_timeline(stream, model, FPS)]
+    assert slide[:2] == [0.0, 0.0] and slide[3] == 1.0 and 0.0 < slide[2] <= 1.0

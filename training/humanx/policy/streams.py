@@ -128,13 +128,19 @@ def stream_pieces(paths: list[str], model: mujoco.MjModel, fps: float, piece: in
     return clips, qpos
 
 
+SLIDE_UP = 0.01  # m above the lower planted ankle of the reference's first frame: on the floor
+SLIDE_SPEED = 0.1  # m/s over the floor: sliding (a planted foot does not move)
+
+
 def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: float = 1.0) -> list[dict]:
     """What the recorded body did against its reference, per `window` seconds of the trace (`scripts/stream-timeline.py` prints it).
 
     Each row: `t` (s from the trace's start), `ref_speed` (the reference pelvis's mean ground speed, m/s),
     `ref_ankle_up` (its highest ankle above the first frame's lower one, m: a step), `body_speed` (the simulated
     pelvis's median ground speed), `body_ref` (its largest ground distance from the reference's pelvis, m),
-    `actor` (the nearest ground distance between the two pelvises, m) and `standups` (resets since the start).
+    `actor` (the nearest ground distance between the two pelvises, m), `ref_foot_slide` (the share of the window's
+    reference frames in which an ankle within SLIDE_UP m of the floor moves faster than SLIDE_SPEED over it: a planted
+    foot that slides, which no simulated foot can follow) and `standups` (resets since the start).
     """
     q = stream_qpos(stream, model, fps)
     t_ref0 = first_plan_t0(stream)
@@ -146,6 +152,8 @@ def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: flo
         ref[k] = data.xpos[bodies]
     ref_speed = np.r_[0.0, np.linalg.norm(np.diff(ref[:, 0, :2], axis=0), axis=1) * fps]
     stand = float(ref[0, 1:, 2].min())
+    ankle_speed = np.r_[np.zeros((1, 2)), np.linalg.norm(np.diff(ref[:, 1:, :2], axis=0), axis=2) * fps]
+    slide = ((ref[:, 1:, 2] < stand + SLIDE_UP) & (ankle_speed > SLIDE_SPEED)).any(1)
 
     trace = stream["trace"]
     t = np.array([r["t"] for r in trace])
@@ -164,5 +172,6 @@ def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: flo
         kw = np.unique(k[w])
         rows.append({"t": float(a), "ref_speed": float(ref_speed[kw].mean()), "ref_ankle_up": float(ref[kw, 1:, 2].max() - stand),
                      "body_speed": float(np.median(body_speed[w])), "body_ref": float(body_ref[w].max()),
-                     "actor": float(near[w].min()), "standups": int(resets[w].max())})
+                     "actor": float(near[w].min()), "ref_foot_slide": float(slide[kw].mean()),
+                     "standups": int(resets[w].max())})
     return rows
