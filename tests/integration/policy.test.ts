@@ -48,6 +48,22 @@ function load(st: { qpos: number[]; qvel: number[]; ref_qpos: number[][] }): voi
   sim.setReference(frames, sim.simTime + sim.controlDt, true);
 }
 
+/**
+ * 30 frames of fixture state 0's first reference posture standing still, its pelvis dx m along MuJoCo x from the
+ * state's body (the same y): a reference for the leash tests, to be set with its first frame now.
+ */
+function standing(dx: number): Float64Array {
+  const st = fx.states[0], r: number = fx.root_qpos, size = 7 + skeleton.nHinges, hinge = sim.hingeQposAddresses();
+  const q = st.ref_qpos[0].map((v: number, i: number) => (i === r ? st.qpos[r] + dx : i === r + 1 ? st.qpos[r + 1] : v));
+  const frames = new Float64Array(30 * size);
+  for (let k = 0; k < 30; k++) {
+    fromMujoco(q, r, frames, k * size);
+    quatFromMujoco(q, r + 3, frames, k * size + 3);
+    hinge.forEach((a, i) => (frames[k * size + 7 + i] = q[a]));
+  }
+  return frames;
+}
+
 describe('policy observation and actions = training', () => {
   test('the fixture was made from this policy', () => {
     const sha = createHash('sha256').update(model).digest('hex');
@@ -152,17 +168,7 @@ describe('policy observation and actions = training', () => {
 
   test('the leash keeps the observed reference within its radius of the body, and lets it go back', () => {
     // a still reference 0.2 m along MuJoCo x from the body, its first frame now
-    const st = fx.states[0], r: number = fx.root_qpos, size = 7 + skeleton.nHinges, hinge = sim.hingeQposAddresses();
-    const standing = (dx: number) => {
-      const q = st.ref_qpos[0].map((v: number, i: number) => (i === r ? st.qpos[r] + dx : i === r + 1 ? st.qpos[r + 1] : v));
-      const frames = new Float64Array(30 * size);
-      for (let k = 0; k < 30; k++) {
-        fromMujoco(q, r, frames, k * size);
-        quatFromMujoco(q, r + 3, frames, k * size + 3);
-        hinge.forEach((a, i) => (frames[k * size + 7 + i] = q[a]));
-      }
-      return frames;
-    };
+    const st = fx.states[0], r: number = fx.root_qpos;
     const still = standing(0.2);
     const gap = (leash: number, back: number, steps: number) => {
       sim.attachPolicy({ ...spec, refLeash: leash, refLeashReturn: back });
@@ -202,14 +208,7 @@ describe('policy observation and actions = training', () => {
 
   test('the leash measures the mean of its anchor joints, body against reference (the ankles: a lean moves nothing)', () => {
     // the fixture's reference posture (not the body's), still, its pelvis 0.2 m along MuJoCo x from the body's
-    const st = fx.states[0], r: number = fx.root_qpos, size = 7 + skeleton.nHinges, hinge = sim.hingeQposAddresses();
-    const q = st.ref_qpos[0].map((v: number, i: number) => (i === r ? st.qpos[r] + 0.2 : i === r + 1 ? st.qpos[r + 1] : v));
-    const still = new Float64Array(30 * size);
-    for (let k = 0; k < 30; k++) {
-      fromMujoco(q, r, still, k * size);
-      quatFromMujoco(q, r + 3, still, k * size + 3);
-      hinge.forEach((a, i) => (still[k * size + 7 + i] = q[a]));
-    }
+    const st = fx.states[0], still = standing(0.2);
     const ankles = ['left_ankle', 'right_ankle'].map((n) => skeleton.jointNames.indexOf(n));
     const gapAt = (x: ReturnType<typeof sim.policyInputs> & object, joints: number[]) => {
       let dx = 0, dy = 0;

@@ -448,7 +448,7 @@ export class Simulation {
     }
     const fk = P.fk, f = P.frame, sh = P.shift, body = this.anchorOf(d.xpos, sp);
     if (sp.refLeash > 0 && this.sampleReference(this.simTime, f, true)) {
-      this.writeReferenceQpos(f, fk.qpos);
+      this.writePoseQpos(f, 0, fk.qpos);
       this.mj.mj_kinematics(this.model, fk);
       const ref = this.anchorOf(fk.xpos, sp);
       this.leashReference(sh, sp, body[0] - ref[0], body[1] - ref[1]);
@@ -457,7 +457,7 @@ export class Simulation {
       const idle = !this.sampleReference(this.simTime + k * this.controlDt, f, true);
       // idle: standing in the default pose at the anchor
       if (idle) this.writeStandingQpos(fk.qpos, this.idleAnchor[0], this.idleAnchor[1], this.idleAnchor[2]);
-      else this.writeReferenceQpos(f, fk.qpos);
+      else this.writePoseQpos(f, 0, fk.qpos);
       this.mj.mj_kinematics(this.model, fk);
       const fx = fk.xpos, o = n * J * 3;
       // a move over the floor commutes with the kinematics: the frame's own share of the shift is added after it
@@ -569,9 +569,7 @@ export class Simulation {
     this.controlStep = raw[sc + SCALAR.CONTROL_STEP];
     this.resetCount = raw[sc + SCALAR.RESET_COUNT];
     const d = this.data, q = this.rootQpos, v = this.rootDof, nH = this.nH;
-    toMujoco(raw, o, d.qpos, q);
-    quatToMujoco(raw, o + 3, d.qpos, q + 3);
-    for (let k = 0; k < nH; k++) d.qpos[this.hingeQpos[k]] = raw[o + 7 + k];
+    this.writePoseQpos(raw, o, d.qpos);
     toMujoco(raw, o + 7 + nH, d.qvel, v);
     toMujoco(raw, o + 10 + nH, d.qvel, v + 3);
     for (let k = 0; k < nH; k++) d.qvel[this.hingeDof[k]] = raw[o + 13 + nH + k];
@@ -650,12 +648,12 @@ export class Simulation {
     return [ax / sp.refLeashAnchor.length, ay / sp.refLeashAnchor.length];
   }
 
-  /** A reference frame (Y-up root pose + hinges) as the sim body's qpos. */
-  private writeReferenceQpos(f: Float64Array, qpos: Float64Array): void {
+  /** A pose at src[at] (Y-up root position, quaternion, hinges: a reference frame) as the sim body's qpos. */
+  private writePoseQpos(src: ArrayLike<number>, at: number, qpos: Float64Array): void {
     const q = this.rootQpos;
-    toMujoco(f, 0, qpos, q);
-    quatToMujoco(f, 3, qpos, q + 3);
-    for (let i = 0; i < this.nH; i++) qpos[this.hingeQpos[i]] = f[7 + i];
+    toMujoco(src, at, qpos, q);
+    quatToMujoco(src, at + 3, qpos, q + 3);
+    for (let i = 0; i < this.nH; i++) qpos[this.hingeQpos[i]] = src[at + 7 + i];
   }
 
   /** Keeps the idle anchor within IDLE_LEASH of the pelvis (ground plane). */

@@ -292,7 +292,7 @@ class TrackingEnv:
         if self.spec.ref_leash:
             ref = ref.copy()
             s = self.ref_shift[:, None]  # (n, 1, 2), each frame ahead its own share of it
-            body = np.stack([d.xpos[self.body_ids[self.leash_anchor], :2].mean(0) for d in self.datas])
+            body = self._anchor(np.stack([d.xpos[self.body_ids] for d in self.datas]))
             ref[..., :2] += not_past(s, body[:, None] - self._anchor(ref))[:, :, None]
         return build_obs(self.spec, self.feat, pos, rot, ref, plan, real)
 
