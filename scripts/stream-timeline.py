@@ -36,11 +36,11 @@ def main() -> None:
         raise SystemExit(str(e)) from None
     spec = load_spec(ROOT / "public/models/humanoid.xml")
     rows = stream_timeline(stream, mujoco.MjModel.from_xml_path(spec.xml_path), spec.fps, args.window)
-    print("    s | ref pelvis m/s | ref ankle up cm | ref foot slides | body m/s | body-ref m | actor m | stand-ups")
+    print("    s | ref pelvis m/s | ref ankle up cm | ref foot slides | take-overs moving a planted foot | body m/s | body-ref m | actor m | stand-ups")
     for r in rows:
         if args.start <= r["t"] < args.to:
             print(f"{r['t']:5.1f} | {r['ref_speed']:14.2f} | {100 * r['ref_ankle_up']:15.1f} | "
-                  f"{100 * r['ref_foot_slide']:14.0f}% | {r['body_speed']:8.2f} | "
+                  f"{100 * r['ref_foot_slide']:14.0f}% | {100 * r['ref_takeover_jump']:31.0f}% | {r['body_speed']:8.2f} | "
                   f"{r['body_ref']:10.2f} | {r['actor']:7.2f} | {r['standups']:9d}")
 
 

@@ -187,3 +187,20 @@ def test_the_timeline_shows_a_reference_whose_planted_foot_slides(setup):
     stream = {"dofs": dofs, "messages": [{"type": "reference", "t0": 5.0, "data": frames.ravel().tolist()}], "trace": trace}
     slide = [r["ref_foot_slide"] for r in stream_timeline(stream, model, FPS)]
     assert slide[:2] == [0.0, 0.0] and slide[3] == 1.0 and 0.0 < slide[2] <= 1.0
+
+
+def test_the_timeline_shows_plan_take_overs_that_move_a_planted_foot(setup):
+    """Three still plans, each taking over 1 s after the one before: the second stands 3 cm beside the first (a plan
+    re-anchored to a displaced body moves its feet with it), the third where the second stood. The take-over rows:
+    none in the first window, a moved foot in the second, none moved in the third."""
+    spec, model, dofs = setup
+    (a,) = synthetic_clips(1, 40, seed=4)
+    still = np.repeat(page_frames(a, len(dofs))[:1], 60, 0)
+    beside = still.copy()
+    beside[:, 0] += 0.03  # Y-up x: over the floor
+    trace = [{"t": 5.0 + k / 20, "reactor": [[0.0, 0.9, 0.0]] * 22, "actor": [[0.0, 0.9, 2.0]] * 22, "resets": 0}
+             for k in range(60)]
+    msgs = [{"type": "reference", "t0": 5.0 + i, "data": f.ravel().tolist()} for i, f in enumerate((still, beside, beside))]
+    rows = stream_timeline({"dofs": dofs, "messages": msgs, "trace": trace}, model, FPS)
+    jumps = [r["ref_takeover_jump"] for r in rows]
+    assert np.isnan(jumps[0]) and jumps[1:] == [1.0, 0.0]

@@ -130,9 +130,34 @@ def stream_pieces(paths: list[str], model: mujoco.MjModel, fps: float, piece: in
 
 SLIDE_UP = 0.01  # m above the lower planted ankle of the reference's first frame: on the floor
 SLIDE_SPEED = 0.1  # m/s over the floor: sliding (a planted foot does not move)
+TAKEOVER_M = 0.01  # m over the floor between two plans' planted foot: a jump the cross-fade turns into a slide
 
 
-def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: float = 1.0) -> list[dict]:
+def _takeover_jumps(plans: list[np.ndarray], t0s: np.ndarray, model: mujoco.MjModel, fps: float, stand: float,
+                    after: int) -> np.ndarray:
+    """Per reference message after the first: 1 where an ankle that the plan it replaced and the new one both have
+    planted (within SLIDE_UP of the floor at the take-over and `after` frames later) is more than TAKEOVER_M apart
+    between them `after` frames on, 0 where they agree, NaN where neither ankle is planted in both."""
+    data, ankles = mujoco.MjData(model), [model.body(n).id for n in ("left_ankle", "right_ankle")]
+
+    def at(q: np.ndarray) -> np.ndarray:
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        return data.xpos[ankles].copy()
+
+    out = np.full(len(plans), np.nan)
+    for i in range(1, len(plans)):
+        old, new, k = plans[i - 1], plans[i], int(round((t0s[i] - t0s[i - 1]) * fps))
+        if not (0 <= k and k + after < len(old) and after < len(new)):
+            continue
+        o0, o1, n0, n1 = at(old[k]), at(old[k + after]), at(new[0]), at(new[after])
+        planted = np.max([o0[:, 2], o1[:, 2], n0[:, 2], n1[:, 2]], axis=0) < stand + SLIDE_UP
+        if planted.any():
+            out[i] = float((np.linalg.norm((n1 - o1)[planted, :2], axis=1) > TAKEOVER_M).any())
+    return out
+
+
+def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: float = 1.0, fade: int = 5) -> list[dict]:
     """What the recorded body did against its reference, per `window` seconds of the trace (`scripts/stream-timeline.py` prints it).
 
     Each row: `t` (s from the trace's start), `ref_speed` (the reference pelvis's mean ground speed, m/s),
@@ -140,7 +165,10 @@ def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: flo
     pelvis's median ground speed), `body_ref` (its largest ground distance from the reference's pelvis, m),
     `actor` (the nearest ground distance between the two pelvises, m), `ref_foot_slide` (the share of the window's
     reference frames in which an ankle within SLIDE_UP m of the floor moves faster than SLIDE_SPEED over it: a planted
-    foot that slides, which no simulated foot can follow) and `standups` (resets since the start).
+    foot that slides, which no simulated foot can follow), `ref_takeover_jump` (the share of the window's plan
+    take-overs after which a foot planted in both plans is more than TAKEOVER_M from where the replaced plan had it,
+    `fade` frames on: the page's cross-fade, PlannerSettings.fade, slides it there; NaN without a take-over) and
+    `standups` (resets since the start).
     """
     q = stream_qpos(stream, model, fps)
     t_ref0 = first_plan_t0(stream)
@@ -154,6 +182,8 @@ def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: flo
     stand = float(ref[0, 1:, 2].min())
     ankle_speed = np.r_[np.zeros((1, 2)), np.linalg.norm(np.diff(ref[:, 1:, :2], axis=0), axis=2) * fps]
     slide = ((ref[:, 1:, 2] < stand + SLIDE_UP) & (ankle_speed > SLIDE_SPEED)).any(1)
+    plans, t0s = _plans(stream, model)
+    jumps = _takeover_jumps(plans, t0s, model, fps, stand, fade)
 
     trace = stream["trace"]
     t = np.array([r["t"] for r in trace])
@@ -170,8 +200,10 @@ def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: flo
         if w.sum() < 2:
             continue
         kw = np.unique(k[w])
+        jw = jumps[(t0s - t[0] >= a) & (t0s - t[0] < a + window) & np.isfinite(jumps)]
         rows.append({"t": float(a), "ref_speed": float(ref_speed[kw].mean()), "ref_ankle_up": float(ref[kw, 1:, 2].max() - stand),
                      "body_speed": float(np.median(body_speed[w])), "body_ref": float(body_ref[w].max()),
                      "actor": float(near[w].min()), "ref_foot_slide": float(slide[kw].mean()),
+                     "ref_takeover_jump": float(jw.mean()) if len(jw) else float("nan"),
                      "standups": int(resets[w].max())})
     return rows
