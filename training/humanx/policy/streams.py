@@ -56,7 +56,11 @@ def _queued(plans: list[np.ndarray], t0s: np.ndarray, fps: float, k: int) -> tup
 
 def stream_qpos(stream: dict, model: mujoco.MjModel, fps: float, hold_frames: int = 0) -> np.ndarray:
     """(T, nq) reactor qpos, one per control step from the first message's t0, then `hold_frames` of the last."""
-    plans, t0s = _plans(stream, model)
+    return _queued_qpos(*_plans(stream, model), model, fps, hold_frames)
+
+
+def _queued_qpos(plans: list[np.ndarray], t0s: np.ndarray, model: mujoco.MjModel, fps: float, hold_frames: int = 0) -> np.ndarray:
+    """stream_qpos from the stream's plans (_plans)."""
     T = int(round((t0s[-1] - t0s[0]) * fps)) + len(plans[-1])
     out = np.zeros((T + hold_frames, model.nq))
     for k in range(T):
@@ -170,7 +174,8 @@ def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: flo
     `fade` frames on: the page's cross-fade, PlannerSettings.fade, slides it there; NaN without a take-over) and
     `standups` (resets since the start).
     """
-    q = stream_qpos(stream, model, fps)
+    plans, t0s = _plans(stream, model)
+    q = _queued_qpos(plans, t0s, model, fps)
     t_ref0 = first_plan_t0(stream)
     data, bodies = mujoco.MjData(model), [model.body(n).id for n in ("pelvis", "left_ankle", "right_ankle")]
     ref = np.zeros((len(q), 3, 3))
@@ -182,7 +187,6 @@ def stream_timeline(stream: dict, model: mujoco.MjModel, fps: float, window: flo
     stand = float(ref[0, 1:, 2].min())
     ankle_speed = np.r_[np.zeros((1, 2)), np.linalg.norm(np.diff(ref[:, 1:, :2], axis=0), axis=2) * fps]
     slide = ((ref[:, 1:, 2] < stand + SLIDE_UP) & (ankle_speed > SLIDE_SPEED)).any(1)
-    plans, t0s = _plans(stream, model)
     jumps = _takeover_jumps(plans, t0s, model, fps, stand, fade)
 
     trace = stream["trace"]
