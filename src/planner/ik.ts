@@ -162,6 +162,200 @@ export function rootRotation(skel: Skeleton, pos: ArrayLike<number>, po: number,
 export interface IkOptions {
   /** clip hinge angles to skeleton.json's limits (default true; the actor's playback may turn it off) */
   clip?: boolean;
+  /**
+   * Legs and arms as the procedural data makes them (TwoBoneLimbs) rather than bone by bone: for the reactor's
+   * reference, since the tracking policy learnt from that data's angles (default false).
+   */
+  twoBoneLimbs?: boolean;
+}
+
+const wrapPi = (x: number) => Math.atan2(Math.sin(x), Math.cos(x));
+/** rad: a foot pitched down less than this off its toes is taken as flat (the planner's noise) */
+const MIN_TOE_OFF = 0.05;
+const AXES = (axis: number, t: number, out: M) => eulerXyzToMatrix(axis === 0 ? t : 0, axis === 1 ? t : 0, axis === 2 ? t : 0, out);
+
+/** One limb for TwoBoneLimbs: its joints, and its middle joint's hinge (axis, the sign of its bend, where it points at rest). */
+interface Limb {
+  upper: number;
+  mid: number;
+  end: number;
+  /** the joint past `end` (the toes; an arm's wrist has none) */
+  tip: number;
+  axis: number;
+  sign: number;
+  poleLocal: number[];
+}
+
+/**
+ * Legs and arms the way the procedural data makes them (training/humanx/data/procedural/ik.py `leg_ik`, `arm_ik`,
+ * `two_bone`), which the tracking policy learnt from: the knee and the elbow bend about one hinge (x; y), the upper
+ * joint turns the chain onto its target and pole, a knee points where the toes point, an elbow where the plan's elbow
+ * is, and a sole is flat with the toes' yaw unless the plan lifts its heel about the toes (the data does where flat
+ * would need more dorsiflexion than the ankle allows). Solved bone by bone instead (PoseIk's twist search), the twists that positions leave open
+ * came out 4–25° from the data's angles on average at the hips, knees, ankles, shoulders and elbows, and the policy
+ * fell in 59 of the 126 test clips walked through the page's pipeline (15 from the data's own angles).
+ */
+class TwoBoneLimbs {
+  private readonly legs: Limb[];
+  private readonly arms: Limb[];
+  private readonly m = Array.from({ length: 9 }, m3);
+  private readonly e = new Float64Array(3);
+
+  constructor(private readonly skel: Skeleton) {
+    const id = (n: string) => {
+      const i = skel.jointNames.indexOf(n);
+      if (i < 0) throw new Error(`${skel.file}: two-bone limbs need a joint "${n}"`);
+      return i;
+    };
+    this.legs = ['left', 'right'].map((s) => ({
+      upper: id(`${s}_hip`), mid: id(`${s}_knee`), end: id(`${s}_ankle`), tip: id(`${s}_foot`), axis: 0, sign: 1, poleLocal: [0, 0, 1],
+    }));
+    // the elbow flexes the forearm toward the upper arm's rest +z, so the elbow itself sticks out to −z
+    this.arms = ['left', 'right'].map((s) => ({
+      upper: id(`${s}_shoulder`), mid: id(`${s}_elbow`), end: id(`${s}_wrist`), tip: -1, axis: 1, sign: s === 'left' ? -1 : 1, poleLocal: [0, 0, -1],
+    }));
+  }
+
+  private off(j: number): number[] {
+    const o = this.skel.offsets;
+    return [o[3 * j], o[3 * j + 1], o[3 * j + 2]];
+  }
+
+  private lim(j: number, a: number): [number, number] {
+    const k = 2 * (3 * (j - 1) + a), l = this.skel.limits;
+    return [l[k], l[k + 1]];
+  }
+
+  private clipTo(j: number, e: ArrayLike<number>, out: Float64Array, h: number): void {
+    for (let a = 0; a < 3; a++) {
+      const [lo, hi] = this.lim(j, a);
+      out[h + a] = Math.min(hi, Math.max(lo, e[a]));
+    }
+  }
+
+  /**
+   * The limbs of the pose at pos[po], whose joints' world rotations PoseIk has solved into W: hinge angles into
+   * out[o + 7 + 3 (j − 1)] for each limb joint j, and their world rotations into W again.
+   */
+  solve(pos: ArrayLike<number>, po: number, W: M[], out: Float64Array, o: number): void {
+    const at = (j: number) => [pos[po + 3 * j], pos[po + 3 * j + 1], pos[po + 3 * j + 2]];
+    const h = (j: number) => o + 7 + 3 * (j - 1);
+    for (const leg of this.legs) this.leg(leg, at, W, out, h);
+    for (const arm of this.arms) {
+      const sh = at(arm.upper), wr = at(arm.end), el = at(arm.mid);
+      // the pole: the plan's elbow off the shoulder–wrist line (a straight arm has none: PoseIk's answer stays)
+      const d = unit([wr[0] - sh[0], wr[1] - sh[1], wr[2] - sh[2]]), u = [el[0] - sh[0], el[1] - sh[1], el[2] - sh[2]];
+      const along = u[0] * d[0] + u[1] * d[1] + u[2] * d[2], pole = [u[0] - along * d[0], u[1] - along * d[1], u[2] - along * d[2]];
+      if (Math.hypot(pole[0], pole[1], pole[2]) < 0.01) continue;
+      const parent = W[this.skel.parents[arm.upper]];
+      const shoulder = apply(parent, this.off(arm.upper), [0, 0, 0]);
+      const pp = at(this.skel.parents[arm.upper]);
+      for (let i = 0; i < 3; i++) shoulder[i] += pp[i];
+      this.twoBone(arm, parent, shoulder, wr, pole, out, h(arm.upper), h(arm.mid));
+      this.chain(parent, [arm.upper, arm.mid, arm.end], W, out, h);
+    }
+  }
+
+  /** World rotations down a chain from the angles written (the end keeps the angles PoseIk gave it). */
+  private chain(parent: M, joints: number[], W: M[], out: Float64Array, h: (j: number) => number): void {
+    const A = this.m[8];
+    for (const j of joints) {
+      eulerXyzToMatrix(out[h(j)], out[h(j) + 1], out[h(j) + 2], A);
+      mul(parent, A, W[j]);
+      parent = W[j];
+    }
+  }
+
+  private leg(l: Limb, at: (j: number) => number[], W: M[], out: Float64Array, h: (j: number) => number): void {
+    const [footRot, F, A, shank, T] = this.m;
+    const e = this.e, R = W[0];
+    const root = at(0), ak = at(l.end), toes = at(l.tip), toeOff = this.off(l.tip);
+    const hipPos = apply(R, this.off(l.upper), [0, 0, 0]).map((v, i) => v + root[i]);
+    // the foot's yaw and pitch: where the plan's toes are from its ankle, less where they are in the rest pose
+    const u = [toes[0] - ak[0], toes[1] - ak[1], toes[2] - ak[2]];
+    const yaw = Math.atan2(u[0], u[2]) - Math.atan2(toeOff[0], toeOff[2]);
+    eulerXyzToMatrix(0, -yaw, 0, T);
+    const v = apply(T, u, [0, 0, 0]);
+    // a heel lifted about the toes (the data's toe-off) pitches the foot down; otherwise the sole is flat
+    const lift = Math.atan2(toeOff[1], toeOff[2]) - Math.atan2(v[1], v[2]), pitch = lift > MIN_TOE_OFF ? lift : 0;
+    eulerXyzToMatrix(0, yaw, 0, T);
+    eulerXyzToMatrix(pitch, 0, 0, A);
+    mul(T, A, footRot);
+    this.twoBone(l, R, hipPos, ak, [Math.sin(yaw), 0, Math.cos(yaw)], out, h(l.upper), h(l.mid));
+    eulerXyzToMatrix(out[h(l.upper)], out[h(l.upper) + 1], out[h(l.upper) + 2], A);
+    mul(R, A, F);
+    AXES(l.axis, out[h(l.mid) + l.axis], A);
+    mul(F, A, shank);
+    tmul(shank, footRot, A);
+    matToEuler(A, e, 0);
+    this.clipTo(l.end, e, out, h(l.end));
+    out.fill(0, h(l.tip), h(l.tip) + 3);
+    out[h(l.tip)] = -pitch; // the toes stay flat on the floor
+    this.chain(R, [l.upper, l.mid, l.end, l.tip], W, out, h);
+  }
+
+  /**
+   * The upper joint's angles (clipped; of its two Euler readings the one within its limits) and the middle joint's
+   * single hinge that put the end joint at `target` (world) with the middle joint towards `pole` (world), the upper
+   * joint at `upperPos` under a parent turned by R.
+   */
+  private twoBone(l: Limb, R: M, upperPos: number[], target: number[], pole: number[], out: Float64Array, hu: number, hm: number): void {
+    const [rest, F, A] = this.m.slice(5);
+    const o1 = this.off(l.mid), o2 = this.off(l.end), d = [0, 0, 0], pl = [0, 0, 0];
+    // in the parent's frame (Rᵀ v)
+    const local = (v: number[], r: number[]) => {
+      for (let i = 0; i < 3; i++) r[i] = R[i] * v[0] + R[3 + i] * v[1] + R[6 + i] * v[2];
+      return r;
+    };
+    local([target[0] - upperPos[0], target[1] - upperPos[1], target[2] - upperPos[2]], d);
+    local(pole, pl);
+    const n1 = Math.hypot(o1[0], o1[1], o1[2]), n2 = Math.hypot(o2[0], o2[1], o2[2]), full = n1 + n2;
+    const dist = Math.min(0.995 * full, Math.max(0.25 * full, Math.hypot(d[0], d[1], d[2])));
+    // the hinge angle that makes |o1 + R_axis(θ) o2| = dist
+    const [i, j] = [[1, 2], [2, 0], [0, 1]][l.axis];
+    const k = o1[l.axis] * o2[l.axis], a = o1[i] * o2[i] + o1[j] * o2[j], b = o1[j] * o2[i] - o1[i] * o2[j];
+    const c = (dist * dist - n1 * n1 - n2 * n2 - 2 * k) / (2 * Math.hypot(a, b));
+    const [lo, hi] = this.lim(l.mid, l.axis);
+    const theta = Math.min(hi, Math.max(lo, Math.atan2(b, a) + l.sign * Math.acos(Math.max(-1, Math.min(1, c)))));
+    AXES(l.axis, theta, A);
+    const o2r = apply(A, o2, [0, 0, 0]);
+    // the chain's rest frame (reach axis, pole) onto the wanted one
+    frameOf([o1[0] + o2r[0], o1[1] + o2r[1], o1[2] + o2r[2]], l.poleLocal, rest);
+    frameOf(d, pl, F);
+    mul(F, transpose(rest, A), rest);
+    const e = this.e;
+    matToEuler(rest, e, 0);
+    const alt = [wrapPi(e[0] + Math.PI), wrapPi(Math.PI - e[1]), wrapPi(e[2] + Math.PI)];
+    const violation = (x: ArrayLike<number>) => {
+      let s = 0;
+      for (let q = 0; q < 3; q++) {
+        const [lq, hq] = this.lim(l.upper, q);
+        s += Math.max(0, lq - x[q]) + Math.max(0, x[q] - hq);
+      }
+      return s;
+    };
+    this.clipTo(l.upper, violation(alt) < violation(e) ? alt : e, out, hu);
+    out.fill(0, hm, hm + 3);
+    out[hm + l.axis] = theta;
+  }
+}
+
+/** Orthonormal frame (columns, row-major) whose first axis is `primary` and second lies toward `secondary`. */
+function frameOf(primary: number[], secondary: number[], out: M): M {
+  const e1 = unit(primary), s = secondary[0] * e1[0] + secondary[1] * e1[1] + secondary[2] * e1[2];
+  const e2 = unit([secondary[0] - s * e1[0], secondary[1] - s * e1[1], secondary[2] - s * e1[2]]);
+  const e3 = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+  for (let r = 0; r < 3; r++) {
+    out[3 * r] = e1[r];
+    out[3 * r + 1] = e2[r];
+    out[3 * r + 2] = e3[r];
+  }
+  return out;
+}
+
+function transpose(A: M, out: M): M {
+  for (let i = 0; i < 3; i++) for (let j = 0; j < 3; j++) out[3 * j + i] = A[3 * i + j];
+  return out;
 }
 
 /** Positions → reference frames for one person; reusable (allocates once per skeleton). */
@@ -182,8 +376,10 @@ export class PoseIk {
   private readonly lastTwist: Float64Array;
   /** per joint: the cost that twist reached (a warm start no worse than it needs no full search) */
   private readonly lastCost: Float64Array;
+  private readonly limbs: TwoBoneLimbs | null;
 
   constructor(private readonly skel: Skeleton, private readonly opts: IkOptions = {}) {
+    this.limbs = opts.twoBoneLimbs ? new TwoBoneLimbs(skel) : null;
     const J = skel.nJoints;
     this.children = Array.from({ length: J }, () => []);
     for (let j = 1; j < J; j++) this.children[skel.parents[j]].push(j);
@@ -224,6 +420,7 @@ export class PoseIk {
       if (j === 0) matToQuat(W[0], out, o + 3);
       else this.toHinges(j, W[p], W[j], out, o + 7 + 3 * (j - 1));
     }
+    this.limbs?.solve(pos, po, W, out, o);
     if (worldRot) for (let j = 0; j < J; j++) worldRot.set(W[j], 9 * j);
   }
 

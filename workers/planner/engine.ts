@@ -107,7 +107,7 @@ export class PlannerEngine {
     readonly backend: Backend,
   ) {
     this.rep = new Representation(opts.sidecar, opts.skeleton);
-    this.ik = new PoseIk(opts.skeleton);
+    this.ik = new PoseIk(opts.skeleton, { twoBoneLimbs: true });
     this.steps = new FootSteps(opts.skeleton);
   }
 
