@@ -604,6 +604,23 @@ export class Simulation {
     this.mj.mj_forward(this.model, d);
   }
 
+  /**
+   * The actor's mocap geoms collide with nothing from now on, as in training's evaluation
+   * (training/humanx/policy/env.py disable_actor_collisions); for benchmarks. Returns how many geoms that is.
+   */
+  disableActorCollisions(): number {
+    const m = this.model, mocap = m.body_mocapid as Int32Array, body = m.geom_bodyid as Int32Array;
+    const contype = m.geom_contype as Int32Array, conaffinity = m.geom_conaffinity as Int32Array;
+    let n = 0;
+    for (let g = 0; g < m.ngeom; g++)
+      if (mocap[body[g]] >= 0) {
+        contype[g] = 0;
+        conaffinity[g] = 0;
+        n++;
+      }
+    return n;
+  }
+
   /** Y-up position of a reactor body (skeleton body index), for tests and benchmarks. */
   reactorBodyPosition(i: number): Vec3 {
     const out: Vec3 = [0, 0, 0];
