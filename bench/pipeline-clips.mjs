@@ -10,7 +10,7 @@
 // Prints one JSON object: per way of making the reference, the clips failed (a fall, or the mean joint error to the
 // clip above 0.5 m in some frame: the paper's criterion), the falls, and the mean joint error to the clip (mm):
 //   page          the page's pipeline (footsteps where the pelvis walks, two-bone limbs)
-//   bone_by_bone  the same with PoseIk's bone-by-bone limbs (the page before session 33)
+//   bone_by_bone  the same with PoseIk's bone-by-bone limbs (as the page had them before session 33)
 //   plan_legs     no footsteps: the plan's own legs (a planner that steps as the data does)
 //   angles        the clips' own angles, no IK (what training's references are)
 import { existsSync, readFileSync } from 'node:fs';
@@ -60,7 +60,7 @@ async function track(clip, mode) {
   const footsteps = new core.FootSteps(skel), ik = new core.PoseIk(skel, { twoBoneLimbs: mode !== 'bone_by_bone' });
   const size = core.referenceFrameSize(skel.nHinges), hinge = sim.hingeQposAddresses(), obs = new Float32Array(spec.obsSize);
   const history = new Float64Array(H * J3);
-  for (let i = 0; i < H; i++) history.set(clip.reactor[0], i * J3);
+  for (let i = 0; i < H; i++) history.set(clip.reactor[at(i - H + 1)], i * J3);
   let falls = 0, lost = false, err = 0, n = 0;
   for (let t0 = 0; t0 < T - 1; t0 += STRIDE) {
     const plan = new Float64Array(F * J3), ref = new Float64Array(F * size);
@@ -102,9 +102,9 @@ async function track(clip, mode) {
       err += d / J;
       n++;
     }
-    // the planner's next history: this plan's first frames, as the page sends (history.ts)
-    history.copyWithin(0, STRIDE * J3);
-    history.set(plan.subarray(0, STRIDE * J3), (H - STRIDE) * J3);
+    // the next history: the clip's frames (a perfect planner's plans continue its history; were it this plan's
+    // stepped legs, as in the page, the clip's next frames would jump off them)
+    for (let i = 0; i < H; i++) history.set(clip.reactor[at(t0 + STRIDE - H + 1 + i)], i * J3);
   }
   sim.delete();
   await policy.release();

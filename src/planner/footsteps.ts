@@ -37,6 +37,13 @@ const UP = new THREE.Vector3(0, 1, 0);
 const FORWARD = new THREE.Vector3(0, 0, 1);
 /** m above a planted ankle: a non-stepping plan's foot up to this high is put back on the floor (higher: a lift it means) */
 const CREEP_M = 0.05;
+/** a plan's foot lower than GLIDE_LOW_M over the floor and faster than GLIDE_MPS (m/s) slides (walkable) */
+const GLIDE_LOW_M = 0.01;
+const GLIDE_MPS = 0.3;
+/** m: a plan's pelvis farther than this over the floor from its feet's midpoint has left its feet behind (walkable) */
+const REACH_M = 0.3;
+/** m: a plan's foot that moves this far over the floor and comes down again takes a step (pinFeet, groundFeet leave it) */
+const STEP_MOVE_M = 0.03;
 /** m: and from this high (below it the plan's own leg stays) */
 const CREEP_FROM_M = 0.005;
 /** m: a standing reference's ankle this far off the floor, up or down, is put on it (groundFeet) */
@@ -70,6 +77,8 @@ export class FootSteps {
   private rootRots = new Float64Array(0);
   /** per plan frame (TRACK floats): the gait's ankles (2 × 3), foot yaws (2), bob and the pelvis's heading */
   private track = new Float64Array(0);
+  /** per foot: the last apply()'s plan takes a step with it (walking), which pinFeet and groundFeet leave as it is */
+  private readonly ownStep: Record<Side, boolean> = { left: false, right: false };
   /** a planted ankle's height (the rest pose's, feet flat) */
   private readonly stand: number;
 
@@ -128,11 +137,34 @@ export class FootSteps {
       k[n * t + 8] = g.bob();
       k[n * t + 9] = heading;
     }
-    if (!stepped) {
+    for (const s of SIDES) this.ownStep[s] = this.walking(future, F, frameSize, offset, s);
+    if (!stepped || this.walkable(future, F, history, H, frameSize, offset)) {
       this.pinFeet(future, F, frameSize, offset);
       return false;
     }
     this.placeLegs(future, F, frameSize, offset, false);
+    return true;
+  }
+
+  /**
+   * Whether the plan's own legs can be walked: no foot slides over the floor (lower than GLIDE_LOW_M and faster than
+   * GLIDE_MPS), and the pelvis stays over its feet (within REACH_M of their midpoint). Such a plan keeps its legs,
+   * stepping or not: the gait's steps, put under the data's own walks, bows and reaches in place of their legs, made
+   * the shipped policy fail 47 of the 126 test clips against 18 with their legs (bench/pipeline-clips.mjs, session 33).
+   */
+  private walkable(a: ArrayLike<number>, F: number, history: ArrayLike<number>, H: number, frameSize: number, offset: number): boolean {
+    const fps = this.skel.fps, [l, r] = SIDES.map((s) => 3 * this.legs[s].ankle);
+    for (let t = 0; t < F; t++) {
+      const o = t * frameSize + offset;
+      if (Math.hypot(a[o] - (a[o + l] + a[o + r]) / 2, a[o + 2] - (a[o + l + 2] + a[o + r + 2]) / 2) > REACH_M) return false;
+      // from the history's last frame into the plan's first, then frame to frame
+      const [p, po] = t === 0 ? [history, (H - 1) * frameSize + offset] : [a, o - frameSize];
+      for (const j of [l, r]) {
+        const speed = Math.hypot(a[o + j] - p[po + j], a[o + j + 2] - p[po + j + 2]) * fps;
+        // (a plan whose feet start off the history's, moved to a displaced body, slides them too)
+        if (a[o + j + 1] - this.stand < GLIDE_LOW_M && speed > GLIDE_MPS) return false;
+      }
+    }
     return true;
   }
 
@@ -176,13 +208,30 @@ export class FootSteps {
     }
   }
 
-  /** Each foot that a non-stepping plan lifts by CREEP_FROM_M–CREEP_M: on the floor under the plan's ankle, its yaw kept. */
+  /**
+   * Whether side s's foot takes a step in the plan: it moves over the floor by more than STEP_MOVE_M and is down
+   * again by the plan's end (a creep rises and stays up).
+   */
+  private walking(a: ArrayLike<number>, F: number, frameSize: number, offset: number, s: Side): boolean {
+    const j = offset + 3 * this.legs[s].ankle, end = (F - 1) * frameSize + j;
+    if (a[end + 1] - this.stand > GLIDE_LOW_M) return false;
+    for (let t = 1; t < F; t++) {
+      const o = t * frameSize + j;
+      if (Math.hypot(a[o] - a[j], a[o + 2] - a[j + 2]) > STEP_MOVE_M) return true;
+    }
+    return false;
+  }
+
+  /**
+   * Each foot that a non-stepping plan lifts by CREEP_FROM_M–CREEP_M: on the floor under the plan's ankle, its yaw
+   * kept; not a foot that takes a step (ownStep), whose low steps (the data turns on the spot 4 cm up) would slide.
+   */
   private pinFeet(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
     for (const s of SIDES) {
       const l = this.legs[s];
       let lift = -Infinity;
       for (let t = 0; t < F; t++) lift = Math.max(lift, a[t * frameSize + offset + 3 * l.ankle + 1] - this.stand);
-      if (!(lift > CREEP_FROM_M && lift <= CREEP_M)) continue;
+      if (!(lift > CREEP_FROM_M && lift <= CREEP_M) || this.ownStep[s]) continue;
       for (let t = 0; t < F; t++) {
         const o = t * frameSize + offset;
         this.putDown(a, o, s, Math.min(a[o + 3 * l.ankle + 1], this.stand));
@@ -192,8 +241,8 @@ export class FootSteps {
 
   /**
    * For the IK's input, a copy of a plan that did not step: each foot that the reference would have off the floor
-   * (by more than FLOOR_M, and never up by more than CREEP_M: higher is a lift the plan means) goes on the floor
-   * under the plan's ankle, its yaw kept, the leg solved from the hip where the reference will have it and written
+   * (by more than FLOOR_M, and never up by more than CREEP_M: higher is a lift the plan means; nor a foot that the
+   * plan steps with, see pinFeet) goes on the floor under the plan's ankle, its yaw kept, the leg solved from the hip where the reference will have it and written
    * moved by the plan's hip minus that one, so that the IK's bone directions rebuild it there.
    */
   groundFeet(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
@@ -206,7 +255,7 @@ export class FootSteps {
         lift = Math.max(lift, dev);
         off = Math.max(off, Math.abs(dev));
       }
-      if (!(off > FLOOR_M && lift <= CREEP_M)) continue;
+      if (!(off > FLOOR_M && lift <= CREEP_M) || this.ownStep[s]) continue;
       for (let t = 0; t < F; t++) {
         const o = t * frameSize + offset;
         this.putDown(a, o, s, this.stand, this.solveHip(a, o, s, t));

@@ -9,7 +9,8 @@
  * starting from the joint's standing default. Leaves keep their default. The
  * local rotation is read out as Rx·Ry·Rz Euler angles (the hinge order, see
  * src/core/fk.ts) and clipped to the limits in skeleton.json; children are
- * then solved against the clipped, i.e. reachable, parent.
+ * then solved against the clipped, i.e. reachable, parent. With `twoBoneLimbs` the legs and arms are then solved
+ * again as the procedural data makes them (TwoBoneLimbs).
  */
 
 import { eulerXyzToMatrix } from '../core/fk';
@@ -191,9 +192,10 @@ interface Limb {
  * `two_bone`), which the tracking policy learnt from: the knee and the elbow bend about one hinge (x; y), the upper
  * joint turns the chain onto its target and pole, a knee points where the toes point, an elbow where the plan's elbow
  * is, and a sole is flat with the toes' yaw unless the plan lifts its heel about the toes (the data does where flat
- * would need more dorsiflexion than the ankle allows). Solved bone by bone instead (PoseIk's twist search), the twists that positions leave open
- * came out 4–25° from the data's angles on average at the hips, knees, ankles, shoulders and elbows, and the policy
- * fell in 59 of the 126 test clips walked through the page's pipeline (15 from the data's own angles).
+ * would need more dorsiflexion than the ankle allows). Solved bone by bone instead (PoseIk's twist search), the
+ * twists that positions leave open came out 2–25° from the data's angles at the hips, knees, ankles, shoulders and
+ * elbows, and given the test clips themselves as plans the page's pipeline made the policy fail 73 of 126 clips, 47
+ * with these limbs (bench/pipeline-clips.mjs; the clips' own angles: 18).
  */
 class TwoBoneLimbs {
   private readonly legs: Limb[];

@@ -83,6 +83,29 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
     expect(deepest).toBeGreaterThan(0.01);
   });
 
+  it('a plan that steps on its own legs (the foot up before it moves) keeps them; the same step low over the floor slides and is replaced', () => {
+    // the pelvis walks 0.25 m while the left foot takes a 0.3 m step lifted `top` m, moving only once up (as the
+    // procedural data's steps do), and the right stays
+    const stepping = (top: number) => {
+      const plan = frames(F, (t) => (0.25 * Math.min(1, (t + 1) / 15)));
+      for (let t = 0; t < F; t++) {
+        const u = Math.min(1, (t + 1) / 15), g = Math.min(1, Math.max(0, (u - 0.2) / 0.6));
+        const z = 0.3 * g * g * (3 - 2 * g) - 0.25 * u, y = top * Math.sin(Math.PI * u);
+        for (const j of [id('left_ankle'), id('left_foot')]) {
+          plan[t * J3 + 3 * j + 2] += z;
+          plan[t * J3 + 3 * j + 1] += y;
+        }
+        for (const j of [id('right_ankle'), id('right_foot')]) plan[t * J3 + 3 * j + 2] -= 0.25 * u;
+      }
+      return plan;
+    };
+    const own = stepping(0.12), kept = own.slice();
+    expect(new FootSteps(skel).apply(kept, F, history, H, J3, 0)).toBe(false);
+    expect([...kept]).toEqual([...own]);
+    const low = stepping(0);
+    expect(new FootSteps(skel).apply(low, F, history, H, J3, 0)).toBe(true);
+  });
+
   it('a pelvis standing still: feet near their place keep the plan\'s own legs; one far off steps back', () => {
     const plant = (dx: number) => {
       const h = history.slice();
