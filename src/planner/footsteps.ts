@@ -13,6 +13,9 @@
  * A foot in the air when a plan begins is put down where it is (the gait's swing does not carry over
  * from one plan to the next); the physics' 5-frame cross-fade between plans smooths that.
  *
+ * A plan that steps on its own legs keeps them (walkable: no foot slides, the pelvis stays over the feet): the
+ * gait's steps under the data's own walks, bows and reaches, which do not slide, made the policy fail there.
+ *
  * A plan that does not step keeps its own legs, except a foot that creeps off the floor: a few cm up is no
  * gesture, but the plans continue it (the history is their own posture), so a still reactor's ankle rose 3 cm
  * in 5 s in the page, and the simulated body, made to stand on one leg, fell (scripts/replay-stream.py).
@@ -242,8 +245,9 @@ export class FootSteps {
   /**
    * For the IK's input, a copy of a plan that did not step: each foot that the reference would have off the floor
    * (by more than FLOOR_M, and never up by more than CREEP_M: higher is a lift the plan means; nor a foot that the
-   * plan steps with, see pinFeet) goes on the floor under the plan's ankle, its yaw kept, the leg solved from the hip where the reference will have it and written
-   * moved by the plan's hip minus that one, so that the IK's bone directions rebuild it there.
+   * plan steps with, see pinFeet) goes on the floor under the plan's ankle, its yaw kept, the leg solved from the hip
+   * where the reference will have it and written moved by the plan's hip minus that one, so that the IK's bone
+   * directions rebuild it there.
    */
   groundFeet(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
     if (this.rootRots.length < 9 * F) this.rootRots = new Float64Array(9 * F);
