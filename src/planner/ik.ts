@@ -170,7 +170,6 @@ export interface IkOptions {
   twoBoneLimbs?: boolean;
 }
 
-const wrapPi = (x: number) => Math.atan2(Math.sin(x), Math.cos(x));
 /** rad: a foot pitched down less than this off its toes is taken as flat (the planner's noise) */
 const MIN_TOE_OFF = 0.05;
 const AXES = (axis: number, t: number, out: M) => eulerXyzToMatrix(axis === 0 ? t : 0, axis === 1 ? t : 0, axis === 2 ? t : 0, out);
@@ -203,7 +202,11 @@ class TwoBoneLimbs {
   private readonly m = Array.from({ length: 9 }, m3);
   private readonly e = new Float64Array(3);
 
-  constructor(private readonly skel: Skeleton) {
+  /**
+   * @param toHinges PoseIk's: joint j's local rotation Wpᵀ·Wj as its hinge angles (of the two Euler readings the one
+   * within its limits, clipped) into out[h..h+3), Wj made Wp times the clipped rotation
+   */
+  constructor(private readonly skel: Skeleton, private readonly toHinges: (j: number, Wp: M, Wj: M, out: Float64Array, h: number) => void) {
     const id = (n: string) => {
       const i = skel.jointNames.indexOf(n);
       if (i < 0) throw new Error(`${skel.file}: two-bone limbs need a joint "${n}"`);
@@ -297,9 +300,8 @@ class TwoBoneLimbs {
   }
 
   /**
-   * The upper joint's angles (clipped; of its two Euler readings the one within its limits) and the middle joint's
-   * single hinge that put the end joint at `target` (world) with the middle joint towards `pole` (world), the upper
-   * joint at `upperPos` under a parent turned by R.
+   * The upper joint's angles (toHinges) and the middle joint's single hinge that put the end joint at `target` (world)
+   * with the middle joint towards `pole` (world), the upper joint at `upperPos` under a parent turned by R.
    */
   private twoBone(l: Limb, R: M, upperPos: number[], target: number[], pole: number[], out: Float64Array, hu: number, hm: number): void {
     const [rest, F, A] = this.m.slice(5);
@@ -325,18 +327,7 @@ class TwoBoneLimbs {
     frameOf([o1[0] + o2r[0], o1[1] + o2r[1], o1[2] + o2r[2]], l.poleLocal, rest);
     frameOf(d, pl, F);
     mul(F, transpose(rest, A), rest);
-    const e = this.e;
-    matToEuler(rest, e, 0);
-    const alt = [wrapPi(e[0] + Math.PI), wrapPi(Math.PI - e[1]), wrapPi(e[2] + Math.PI)];
-    const violation = (x: ArrayLike<number>) => {
-      let s = 0;
-      for (let q = 0; q < 3; q++) {
-        const [lq, hq] = this.lim(l.upper, q);
-        s += Math.max(0, lq - x[q]) + Math.max(0, x[q] - hq);
-      }
-      return s;
-    };
-    this.clipTo(l.upper, violation(alt) < violation(e) ? alt : e, out, hu);
+    this.toHinges(l.upper, R, mul(R, rest, F), out, hu);
     out.fill(0, hm, hm + 3);
     out[hm + l.axis] = theta;
   }
@@ -381,7 +372,7 @@ export class PoseIk {
   private readonly limbs: TwoBoneLimbs | null;
 
   constructor(private readonly skel: Skeleton, private readonly opts: IkOptions = {}) {
-    this.limbs = opts.twoBoneLimbs ? new TwoBoneLimbs(skel) : null;
+    this.limbs = opts.twoBoneLimbs ? new TwoBoneLimbs(skel, (j, Wp, Wj, out, h) => this.toHinges(j, Wp, Wj, out, h)) : null;
     const J = skel.nJoints;
     this.children = Array.from({ length: J }, () => []);
     for (let j = 1; j < J; j++) this.children[skel.parents[j]].push(j);
