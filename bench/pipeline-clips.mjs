@@ -45,11 +45,17 @@ const J = skel.nJoints, J3 = 3 * J, H = 20, F = 40, STRIDE = 10, LOST_M = 0.5;
 const only = opt('--only', null)?.split(','), every = Number(opt('--every', 1)), ACTOR_COLLISIONS = args.includes('--actor-collisions');
 const clips = JSON.parse(readFileSync(CLIPS, 'utf8')).clips.filter((c, i) => (!only || only.includes(c.kind)) && i % every === 0);
 
+const spec = (() => {
+  const sim = core.Simulation.load(mj, xml, xmlFile, skel);
+  const s = core.parsePolicySpec(sidecar, 'policy.json', skel, sim.actuators(), skel.fps);
+  sim.delete();
+  return s;
+})();
+const policy = await core.Policy.load(onnx, 'policy.onnx', spec);
+
 /** One clip tracked from its first state; `mode` says how its frames become the reference. */
 async function track(clip, mode) {
   const sim = core.Simulation.load(mj, xml, xmlFile, skel);
-  const spec = core.parsePolicySpec(sidecar, 'policy.json', skel, sim.actuators(), skel.fps);
-  const policy = await core.Policy.load(onnx, 'policy.onnx', spec);
   sim.attachPolicy(spec);
   if (!ACTOR_COLLISIONS && sim.disableActorCollisions() === 0) throw new Error('no actor geoms to take out of collisions');
   const st = new Float64Array(L.length);
@@ -73,11 +79,8 @@ async function track(clip, mode) {
         hinge.forEach((a, i) => (ref[f * size + 7 + i] = q[a]));
       }
     } else {
-      footsteps.ground(plan, F, J3, 0);
-      const stepped = mode !== 'plan_legs' && footsteps.apply(plan, F, history, H, J3, 0);
-      const pose = plan.slice();
-      if (stepped) footsteps.bobDown(pose, F, J3, 0);
-      else if (mode !== 'plan_legs') footsteps.groundFeet(pose, F, J3, 0);
+      if (mode === 'plan_legs') footsteps.ground(plan, F, J3, 0);
+      const pose = mode === 'plan_legs' ? plan : footsteps.prepare(plan, F, history, H, J3, 0);
       for (let f = 0; f < F; f++) ik.solve(pose, f * J3, ref, f * size);
     }
     sim.setReference(ref, sim.simTime + sim.controlDt, true);
@@ -107,7 +110,6 @@ async function track(clip, mode) {
     for (let i = 0; i < H; i++) history.set(clip.reactor[at(t0 + STRIDE - H + 1 + i)], i * J3);
   }
   sim.delete();
-  await policy.release();
   return { failed: falls > 0 || lost, falls, err, n };
 }
 
@@ -126,4 +128,5 @@ for (const mode of ['page', 'bone_by_bone', 'plan_legs', 'angles']) {
   out[mode] = { failed, falls, mean_joint_error_mm: r((1000 * err) / n, 0), failed_per_kind: perKind };
   console.error(`${mode}: ${failed}/${clips.length} failed, ${falls} falls`);
 }
+await policy.release();
 console.log(JSON.stringify(out, null, 1));

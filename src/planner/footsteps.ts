@@ -103,6 +103,20 @@ export class FootSteps {
   }
 
   /**
+   * What the planner worker does to a plan before the IK: the plan's body on the floor (ground) and its walks on
+   * steps (apply), both in `future`, the planner's next history; returns the IK's copy, bobbed down with its steps
+   * (bobDown) or, if it did not step, with its standing feet on the floor as the reference will have them (groundFeet).
+   */
+  prepare(future: Float32Array | Float64Array, F: number, history: ArrayLike<number>, H: number, frameSize: number, offset: number): Float32Array | Float64Array {
+    this.ground(future, F, frameSize, offset);
+    const stepped = this.apply(future, F, history, H, frameSize, offset);
+    const pose = future.slice();
+    if (stepped) this.bobDown(pose, F, frameSize, offset);
+    else this.groundFeet(pose, F, frameSize, offset);
+    return pose;
+  }
+
+  /**
    * Rewrites the reactor's legs in `future` (F frames of `frameSize` floats, the reactor's J × 3 joints
    * at `offset` in each) as steps along its pelvis path, starting from the feet of the last frame of
    * `history` (same layout, H frames). A plan in which no foot needs a step keeps its own legs: the

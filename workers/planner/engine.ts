@@ -174,14 +174,9 @@ export class PlannerEngine {
     const future = rep.recover(rep.denormalise(z), sc.future, tf);
     rep.anchorReactor(future, req.history, sc.history);
     const reactor = sc.people.reactor * skeleton.nJoints * 3;
-    // the planner's body on the floor, and its walks, which glide, on steps: a simulated body needs both (src/planner/footsteps.ts)
-    this.steps.ground(future, sc.future, rep.frameSize, reactor);
-    const stepped = this.steps.apply(future, sc.future, req.history, sc.history, rep.frameSize, reactor);
-    // the IK's input: a stepping plan bobbed down, a standing plan's feet on the floor as the reference will have
-    // them; `future` stays the planner's own posture, its next history (footsteps.ts)
-    const pose = future.slice();
-    if (stepped) this.steps.bobDown(pose, sc.future, rep.frameSize, reactor);
-    else this.steps.groundFeet(pose, sc.future, rep.frameSize, reactor);
+    // the planner's body on the floor, and its walks, which glide, on steps: a simulated body needs both; the IK's
+    // input is a copy, `future` stays the planner's own posture, its next history (src/planner/footsteps.ts)
+    const pose = this.steps.prepare(future, sc.future, req.history, sc.history, rep.frameSize, reactor);
     // IK on every other frame (and the last); a frame between is the mean of its neighbours'
     // angles (30 fps motion hardly bends in 1/15 s, and the IK is half the plan) unless they
     // differ by more than JUMP somewhere (the IK chose another twist there): then it is solved
