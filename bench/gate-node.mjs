@@ -1,0 +1,185 @@
+#!/usr/bin/env node
+// The policy's quality gate (tests/e2e/policy.test.mjs: a minute of puppeting, tests/e2e/puppet-script.mjs) in Node,
+// on the page's own modules and without the browser's clock: the puppet (src/actor/puppet.ts) plays the script at the
+// control rate, the real PlannerClient asks an in-process PlannerEngine (workers/planner/engine.ts: DDIM, footsteps,
+// IK) for plans, each answered a fixed number of control steps after it was asked (--latency), and the shipped policy
+// tracks the plans in MuJoCo WASM with no assist, as the physics worker runs it. A run is deterministic given its
+// seed (the planner's noise); runs differ only in it. Where a Chromium gate run takes a minute of wall time and differs
+// from the next by ±2–3 stand-ups for timing reasons no one controls, this runs a minute in ~10 s, and a change is
+// compared over the same seeds.
+//   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 2] [--seed 0] [--policy DIR]
+//                            [--idle] [--no-planner] [--no-actor-collisions] [--trace FILE.json]
+// --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --trace: per
+// control step the pelvis, head, ankles and toes of the body, the actor and the followed plan, into FILE-<seed>.json.
+// Prints one line per run (stand-ups, when) and one JSON summary.
+import { readFileSync, writeFileSync } from 'node:fs';
+import { resolve } from 'node:path';
+import { ROOT, importCore } from './bundle.mjs';
+import { SCRIPT } from '../tests/e2e/puppet-script.mjs';
+import { r } from './stats.mjs';
+
+const args = process.argv.slice(2);
+const opt = (name, d) => (args.includes(name) ? args[args.indexOf(name) + 1] : d);
+const RUNS = Number(opt('--runs', 10)), SECONDS = Number(opt('--seconds', 60)), LATENCY = Number(opt('--latency', 2));
+const SEED = Number(opt('--seed', 0)), POLICY_DIR = opt('--policy', 'public/models');
+const STEPS = args.includes('--idle') ? [] : SCRIPT;
+const NO_CONTACT = args.includes('--no-actor-collisions'), TRACE = opt('--trace', null);
+/** s of sim time before the script starts: the planner's history fills and the first plans come, as before the gate */
+const WARMUP_S = 2;
+
+const core = await importCore(`
+export { Simulation } from './workers/physics/simulation.ts';
+export { Policy, buildObservation, parsePolicySpec } from './workers/physics/policy.ts';
+export { PlannerEngine } from './workers/planner/engine.ts';
+export { PlannerClient } from './src/planner/client.ts';
+export { parseSidecarText } from './src/planner/sidecar.ts';
+export { parseSkeletonText } from './src/core/skeleton.ts';
+export { layoutForSkeleton, createState, decodeScalars, DEFAULT_SETTINGS } from './src/core/protocol.ts';
+export { Puppet } from './src/actor/puppet.ts';
+export { restPose, jointPositions, bodyPoses } from './src/actor/pose.ts';
+`, 'gate-node');
+const mj = await (await import('mujoco')).default();
+const file = (f) => readFileSync(resolve(ROOT, f));
+const xmlFile = 'public/models/humanoid.xml', xml = file(xmlFile).toString();
+const skel = core.parseSkeletonText(file('public/models/skeleton.json').toString(), 'public/models/skeleton.json');
+const plannerFile = 'public/models/planner.onnx', model = new Uint8Array(file(plannerFile));
+const sidecar = core.parseSidecarText(file('public/models/planner.json').toString(), 'public/models/planner.json');
+const layout = core.layoutForSkeleton(skel);
+
+const spec = (() => {
+  const sim = core.Simulation.load(mj, xml, xmlFile, skel);
+  const s = core.parsePolicySpec(JSON.parse(file(`${POLICY_DIR}/policy.json`)), `${POLICY_DIR}/policy.json`, skel, sim.actuators(), skel.fps);
+  sim.delete();
+  return s;
+})();
+const policy = await core.Policy.load(new Uint8Array(file(`${POLICY_DIR}/policy.onnx`)), `${POLICY_DIR}/policy.onnx`, spec);
+
+/**
+ * A planner worker in this thread: a plan asked for is made at once and answered `latency` control steps later
+ * (what the page's worker takes, ~30–90 ms), so the timing, and with it the run, repeats exactly.
+ */
+class InlineWorker {
+  listeners = [];
+  due = [];
+  constructor(engine, seedOffset) {
+    this.engine = engine;
+    this.seedOffset = seedOffset;
+  }
+  addEventListener(type, fn) {
+    if (type === 'message') this.listeners.push(fn);
+  }
+  postMessage(m) {
+    if (m.type === 'init') this.due.push({ at: -1, reply: Promise.resolve({ type: 'ready', backend: 'wasm', threads: 1, callMs: 0 }) });
+    else if (m.type === 'plan') {
+      const reply = this.engine.plan({ history: m.history, text: m.text, steps: m.steps, seed: m.seed + this.seedOffset })
+        .then((p) => ({ type: 'plan', id: m.id, future: p.future, reference: p.reference, steps: p.steps, ms: p.ms }));
+      this.due.push({ at: this.step + LATENCY, reply });
+    }
+  }
+  terminate() {}
+  /** Delivers the answers due by control step `step`. */
+  async deliver(step) {
+    this.step = step;
+    const now = this.due.filter((d) => d.at <= step);
+    this.due = this.due.filter((d) => d.at > step);
+    for (const d of now) {
+      const data = await d.reply;
+      for (const fn of this.listeners) fn({ data });
+    }
+  }
+}
+
+async function run(i) {
+  // an engine per run: its IK carries its last solution from plan to plan, and a run must not start from another's
+  const engine = await core.PlannerEngine.create({ model, modelFile: plannerFile, sidecar, skeleton: skel, threads: 1 });
+  const sim = core.Simulation.load(mj, xml, xmlFile, skel);
+  sim.setSettings({ ...core.DEFAULT_SETTINGS, tracker: 'policy' });
+  sim.attachPolicy(spec);
+  if (NO_CONTACT) sim.disableActorCollisions();
+  const obs = new Float32Array(spec.obsSize), state = core.createState(layout);
+  const publish = () => {
+    sim.writeState(state.raw, layout, false);
+    core.decodeScalars(layout, state);
+    state.seq = sim.controlStep;
+  };
+  publish();
+  // the actor starts where the model file puts it, as in the page (src/main.ts)
+  const a0 = state.actorBodies, qw = a0[3], qx = a0[4], qy = a0[5], qz = a0[6];
+  const fx = 2 * (qx * qz + qw * qy), fz = 1 - 2 * (qx * qx + qy * qy); // the body's z axis, turned
+  const puppet = new core.Puppet(skel, { x: a0[0], z: a0[2], heading: Math.atan2(fx, fz) });
+  const pose = core.restPose(skel), actorJoints = new Float64Array(skel.nJoints * 3), actorBodies = new Float64Array(skel.nBodies * 7);
+  const worker = new InlineWorker(engine, 100_000 * (SEED + i));
+  const physics = {
+    pushReference: (frames, o) => (o.resets === undefined || o.resets >= sim.resetCount) && sim.setReference(frames, o.t0, o.replace ?? true),
+    pushActorPlan: (joints, t0) => sim.setActorPlan(joints, t0),
+    clearReference: () => sim.setReference(new Float64Array(0), undefined, true),
+    read: () => state,
+  };
+  const client = new core.PlannerClient({
+    model: new ArrayBuffer(0), modelFile: plannerFile, sidecar, skeleton: skel, physics, standby: false,
+    createWorker: () => worker, settings: { planTimeoutMs: 1e9, silenceTimeoutMs: 1e9, enabled: !args.includes('--no-planner') },
+  });
+  const h = {
+    walkTo: (x, z) => puppet.walkTo(x, z),
+    playGesture: (g) => puppet.playGesture(g),
+    setHandTarget: (side, p) => puppet.setHand(side, p),
+    state: () => ({ reactor: { joints: [[state.reactorJoints[0], state.reactorJoints[1], state.reactorJoints[2]]] } }),
+  };
+  const standUps = [], trace = [];
+  const jointsAt = (a, js) => js.flatMap((j) => [a[3 * j], a[3 * j + 1], a[3 * j + 2]].map((v) => r(v, 3)));
+  const plannedAt = (t) => {
+    const p = client.plan;
+    const f = p && Math.round((t - p.histEnd) * skel.fps) - 1, P = 2, J3 = 3 * skel.nJoints;
+    if (!p || f < 0 || f >= sidecar.future) return null;
+    return p.future.subarray((f * P + sidecar.people.reactor) * J3, (f * P + sidecar.people.reactor + 1) * J3);
+  };
+  let next = 0, minHead = Infinity;
+  const steps = Math.round((WARMUP_S + SECONDS) / sim.controlDt);
+  for (let k = 0; k < steps; k++) {
+    const t = sim.simTime - WARMUP_S;
+    while (next < STEPS.length && t >= STEPS[next][0]) STEPS[next++][1](h);
+    puppet.update(sim.controlDt, pose);
+    core.jointPositions(skel, pose, actorJoints);
+    core.bodyPoses(skel, pose, actorJoints, actorBodies);
+    sim.setActor(actorBodies);
+    const reset = sim.beginStep();
+    if (reset && t >= 0) standUps.push(r(t, 1));
+    core.buildObservation(spec, sim.policyInputs(), obs);
+    sim.finishStep(await policy.act(obs), reset);
+    publish();
+    if (t >= 0) minHead = Math.min(minHead, state.reactorJoints[3 * 15 + 1]);
+    if (TRACE && t >= 0) {
+      const plan = plannedAt(sim.simTime);
+      // pelvis, head, ankles and toes (skeleton.json order) of the body, the actor and the followed plan
+      const js = [0, 15, 7, 8, 10, 11];
+      trace.push({ t: r(t, 3), reset: !!reset, plan: client.plan?.id ?? null, body: jointsAt(state.reactorJoints, js), actor: jointsAt(state.actorJoints, js),
+        planned: plan ? jointsAt(plan, js) : null, contacts: state.contactsReactorActor });
+    }
+    await worker.deliver(sim.controlStep);
+    client.update(state);
+  }
+  const plans = client.plansMade;
+  client.dispose();
+  await Promise.all(worker.due.map((d) => d.reply)); // a plan still out must not outlive the run's engine
+  engine.dispose();
+  sim.delete();
+  if (TRACE) writeFileSync(TRACE.replace('.json', `-${SEED + i}.json`), JSON.stringify({ joints: ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot'], trace }));
+  return { standUps, minHead: r(minHead, 2), plans };
+}
+
+const all = [];
+const t0 = performance.now();
+for (let i = 0; i < RUNS; i++) {
+  const res = await run(i);
+  all.push(res.standUps.length);
+  console.error(`run ${i} (seed ${SEED + i}): ${res.standUps.length} stand-ups${res.standUps.length ? ` at ${res.standUps.join(', ')} s` : ''}; `
+    + `lowest head ${res.minHead} m, ${res.plans} plans`);
+}
+await policy.release();
+const mean = all.reduce((a, b) => a + b, 0) / all.length;
+const sd = Math.sqrt(all.reduce((a, b) => a + (b - mean) ** 2, 0) / Math.max(1, all.length - 1));
+console.log(JSON.stringify({
+  runs: RUNS, seconds: SECONDS, latency_steps: LATENCY, seed: SEED, policy: POLICY_DIR,
+  stand_ups: all, mean: r(mean, 2), sd: r(sd, 2), runs_without: all.filter((n) => n === 0).length,
+  wall_s: r((performance.now() - t0) / 1000, 0),
+}));
