@@ -144,7 +144,8 @@ async function run(i) {
     sim.setActor(actorBodies);
     const reset = sim.beginStep();
     if (reset && t >= 0) standUps.push(r(t, 1));
-    core.buildObservation(spec, sim.policyInputs(), obs);
+    const inputs = sim.policyInputs();
+    core.buildObservation(spec, inputs, obs);
     sim.finishStep(await policy.act(obs), reset);
     publish();
     if (t >= 0) minHead = Math.min(minHead, state.reactorJoints[3 * 15 + 1]);
@@ -153,7 +154,9 @@ async function run(i) {
       // pelvis, head, ankles and toes (skeleton.json order) of the body, the actor and the followed plan
       const js = [0, 15, 7, 8, 10, 11];
       trace.push({ t: r(t, 3), reset: !!reset, plan: client.plan?.id ?? null, body: jointsAt(state.reactorJoints, js), actor: jointsAt(state.actorJoints, js),
-        planned: plan ? jointsAt(plan, js) : null, contacts: state.contactsReactorActor });
+        planned: plan ? jointsAt(plan, js) : null, contacts: state.contactsReactorActor,
+        // MuJoCo frame (Z-up): the body and its observed reference one control step ahead, as the policy sees them
+        mj_body: jointsAt(inputs.pos, js), mj_ref: jointsAt(inputs.refFuture, js) });
     }
     await worker.deliver(sim.controlStep);
     client.update(state);

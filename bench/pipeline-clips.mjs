@@ -63,7 +63,7 @@ async function track(clip, mode) {
   const actor = st.slice(L.actorBodies, L.actorBodies + skel.nBodies * core.POSE);
   sim.loadMujocoState(clip.qpos[0], clip.qvel0);
   const T = clip.reactor.length, at = (t) => Math.min(T - 1, Math.max(0, t));
-  const footsteps = new core.FootSteps(skel), ik = new core.PoseIk(skel, { twoBoneLimbs: mode !== 'bone_by_bone' });
+  const limbs = { twoBoneLimbs: mode !== 'bone_by_bone' }, footsteps = new core.FootSteps(skel, limbs), ik = new core.PoseIk(skel, limbs);
   const size = core.referenceFrameSize(skel.nHinges), hinge = sim.hingeQposAddresses(), obs = new Float32Array(spec.obsSize);
   const history = new Float64Array(H * J3);
   for (let i = 0; i < H; i++) history.set(clip.reactor[at(i - H + 1)], i * J3);

@@ -51,6 +51,8 @@ const STEP_MOVE_M = 0.03;
 const CREEP_FROM_M = 0.005;
 /** m: a standing reference's ankle this far off the floor, up or down, is put on it (groundFeet) */
 const FLOOR_M = 0.001;
+/** share of a leg's length (thigh + shin) that a grounded foot's leg may reach: straighter, the frame is lowered (groundFeet) */
+const REACH_SHARE = 0.999;
 /** floats per plan frame in FootSteps' track: both ankles (2 × 3), both foot yaws, the bob, the pelvis's heading */
 const TRACK = 10;
 
@@ -85,7 +87,12 @@ export class FootSteps {
   /** a planted ankle's height (the rest pose's, feet flat) */
   private readonly stand: number;
 
-  constructor(private readonly skel: Skeleton) {
+  /**
+   * @param opts twoBoneLimbs: the IK that turns the IK's copy into the reference solves legs onto their ankles
+   *   (PoseIk's twoBoneLimbs), not along their bone directions; groundFeet then writes a grounded ankle where it is
+   *   to go instead of moved by the plan's hip minus the reference's (which two-bone legs would reach, feet and all)
+   */
+  constructor(private readonly skel: Skeleton, private readonly opts: { twoBoneLimbs?: boolean } = {}) {
     const id = (n: string) => {
       const i = skel.jointNames.indexOf(n);
       if (i < 0) throw new Error(`${skel.file}: footsteps need a joint "${n}"`);
@@ -186,8 +193,8 @@ export class FootSteps {
   }
 
   /**
-   * For the IK's input, a copy of the plan that apply() just stepped: the whole body as low as the gait's bob, the
-   * legs solved again onto the same steps. A pelvis held at standing height cannot reach a long step (walking at
+   * For the IK's input, a copy of the plan that apply() just stepped: the whole body as low as the gait's bob (and
+   * lower where the legs would not reach the steps, lowerToReach), the legs solved again onto the same steps. A pelvis held at standing height cannot reach a long step (walking at
    * 1.2 m/s the simulated head sank to 0.86 × standing without it, 0.94 with it). The bob stays out of the plan
    * itself, the planner's next history: the next plan continued the lowered body and its steps lowered it again,
    * 1.5–4.5 cm a plan while walking, and in the page's minute of puppeting the plans' pelvis sank from 0.95 to
@@ -200,9 +207,13 @@ export class FootSteps {
   /** Each frame's legs onto the gait's ankles of the last apply() (`track`), the body first lowered by its bob if `bob`. */
   private placeLegs(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number, bob: boolean): void {
     const k = this.track, n = TRACK;
+    if (bob) this.fitRoots(a, F, frameSize, offset);
     for (let t = 0; t < F; t++) {
       const o = t * frameSize + offset;
-      if (bob) for (let j = 0; j < this.skel.nJoints; j++) a[o + 3 * j + 1] -= k[n * t + 8];
+      if (bob) {
+        for (let j = 0; j < this.skel.nJoints; j++) a[o + 3 * j + 1] -= k[n * t + 8];
+        this.lowerToReach(a, o, t, SIDES.map((s, i) => [s, k[n * t + 3 * i], k[n * t + 3 * i + 2]]));
+      }
       SIDES.forEach((s, i) => {
         this.ankle[s].fromArray(k, n * t + 3 * i);
         this.yaw[s] = k[n * t + 6 + i];
@@ -261,11 +272,12 @@ export class FootSteps {
    * (by more than FLOOR_M, and never up by more than CREEP_M: higher is a lift the plan means; nor a foot that the
    * plan steps with, see pinFeet) goes on the floor under the plan's ankle, its yaw kept, the leg solved from the hip
    * where the reference will have it and written moved by the plan's hip minus that one, so that the IK's bone
-   * directions rebuild it there.
+   * directions rebuild it there (two-bone legs reach it as written). A frame whose legs cannot reach the floor from
+   * there is lowered first (lowerToReach).
    */
   groundFeet(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
-    if (this.rootRots.length < 9 * F) this.rootRots = new Float64Array(9 * F);
-    for (let t = 0; t < F; t++) rootRotation(this.skel, a, t * frameSize + offset, this.rootRots.subarray(9 * t, 9 * t + 9));
+    this.fitRoots(a, F, frameSize, offset);
+    const grounded: Side[] = [];
     for (const s of SIDES) {
       let lift = -Infinity, off = 0;
       for (let t = 0; t < F; t++) {
@@ -273,12 +285,36 @@ export class FootSteps {
         lift = Math.max(lift, dev);
         off = Math.max(off, Math.abs(dev));
       }
-      if (!(off > FLOOR_M && lift <= CREEP_M) || this.ownStep[s]) continue;
-      for (let t = 0; t < F; t++) {
-        const o = t * frameSize + offset;
-        this.putDown(a, o, s, this.stand, this.solveHip(a, o, s, t));
-      }
+      if (off > FLOOR_M && lift <= CREEP_M && !this.ownStep[s]) grounded.push(s);
     }
+    for (let t = 0; t < F; t++) {
+      const o = t * frameSize + offset;
+      this.lowerToReach(a, o, t, grounded.map((s) => [s, a[o + 3 * this.legs[s].ankle], a[o + 3 * this.legs[s].ankle + 2]]));
+      for (const s of grounded) this.putDown(a, o, s, this.stand, this.solveHip(a, o, s, t));
+    }
+  }
+
+  /** Per plan frame: the root's rotation as the IK will fit it (rootRots), for solveHip. */
+  private fitRoots(a: ArrayLike<number>, F: number, frameSize: number, offset: number): void {
+    if (this.rootRots.length < 9 * F) this.rootRots = new Float64Array(9 * F);
+    for (let t = 0; t < F; t++) rootRotation(this.skel, a, t * frameSize + offset, this.rootRots.subarray(9 * t, 9 * t + 9));
+  }
+
+  /**
+   * Lowers the frame at a[o] (plan frame t) as far as it takes for each leg, from the hip where the reference will
+   * have it, to reach the floor at its foot's ground point (x, z) no straighter than REACH_SHARE of its length. The planner's
+   * legs are not the simulated body's: its standing pelvis rose to 1.01 m in the page's idle minute, from where the
+   * body's legs end 5 cm over the floor, and the body, given a reference standing on air, fell (bench/gate-node.mjs
+   * --idle, session 34).
+   */
+  private lowerToReach(a: Float32Array | Float64Array, o: number, t: number, feet: [Side, number, number][]): void {
+    let drop = 0;
+    for (const [s, x, z] of feet) {
+      const hip = this.solveHip(a, o, s, t), u = this.u[s];
+      const reach = REACH_SHARE * (u.thigh.length() + u.shin.length()), across = Math.hypot(x - hip.x, z - hip.z);
+      drop = Math.max(drop, hip.y - this.stand - Math.sqrt(Math.max(0, reach * reach - across * across)));
+    }
+    if (drop > 0) for (let j = 0; j < this.skel.nJoints; j++) a[o + 3 * j + 1] -= drop;
   }
 
   /** Side s's ankle in the frame at a[o] moved to height y straight below or above it, its foot's yaw kept, the leg re-solved (placeLeg, from `from`). */
@@ -324,7 +360,7 @@ export class FootSteps {
     this.hip.set(a[o + 3 * l.hip], a[o + 3 * l.hip + 1], a[o + 3 * l.hip + 2]);
     this.shift.set(0, 0, 0);
     if (from) {
-      this.shift.copy(this.hip).sub(from);
+      if (!this.opts.twoBoneLimbs) this.shift.copy(this.hip).sub(from);
       this.hip.copy(from);
     }
     this.qFoot.setFromAxisAngle(UP, this.yaw[s]);

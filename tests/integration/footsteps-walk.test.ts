@@ -40,7 +40,7 @@ async function walk(path: (t: number) => [number, number, number], steps: boolea
   const p0 = sim.reactorBodyPosition(0), size = referenceFrameSize(s.nHinges);
   const history = new Float64Array(H * J3);
   for (let i = 0; i < H; i++) glide(p0[0], p0[2], 0, history, i * J3);
-  const footsteps = new FootSteps(s), ik = new PoseIk(s, { twoBoneLimbs: true });
+  const limbs = { twoBoneLimbs: true }, footsteps = new FootSteps(s, limbs), ik = new PoseIk(s, limbs); // as the planner engine's
   let minHead = Infinity;
   for (let t0 = 0; t0 < 4 * fps; t0 += STRIDE) {
     const plan = new Float64Array(F * J3), ref = new Float64Array(F * size);

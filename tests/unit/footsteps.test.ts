@@ -216,6 +216,34 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
     expect(Math.max(...referenceAnkles(lifted).map((h) => h[0])) - stand).toBeGreaterThan(0.07);
   });
 
+  it('groundFeet with two-bone legs: a plan standing taller than the body\'s legs reach is lowered until they reach the floor', () => {
+    const size = 7 + skel.nHinges, rise = 0.03;
+    // the default pose on the floor, everything above the knees 3 cm higher: the planner's legs are longer than the
+    // skeleton's, and its standing pelvis drifts up (to 1.01 m in the page's idle minute, bench/gate-node.mjs --idle)
+    const frame = new Float64Array(J3);
+    forwardKinematics(skel, [0, skel.rest[1], 0], [1, 0, 0, 0], skel.defaultPose, frame);
+    const down = frame[3 * ANKLES[0] + 1] - stand;
+    for (let j = 0; j < J; j++) frame[3 * j + 1] += LEGS.includes(j) ? -down : rise - down;
+    const plan = new Float64Array(F * J3);
+    for (let t = 0; t < F; t++) plan.set(frame, t * J3);
+    const referenceAnkles = (p: Float64Array) => {
+      const ik = new PoseIk(skel, { twoBoneLimbs: true }), ref = new Float64Array(size), pos = new Float64Array(J3);
+      return Array.from({ length: F }, (_, t) => {
+        ik.solve(p, t * J3, ref, 0);
+        forwardKinematics(skel, ref.subarray(0, 3), ref.subarray(3, 7), ref.subarray(7), pos);
+        return ANKLES.map((j) => pos[3 * j + 1]);
+      });
+    };
+    const steps = new FootSteps(skel, { twoBoneLimbs: true });
+    expect(steps.apply(plan, F, history, H, J3, 0)).toBe(false);
+    // as planned, the reference's straight legs end over the floor
+    expect(Math.min(...referenceAnkles(plan).flat()) - stand).toBeGreaterThan(0.02);
+    const pelvis = plan[1];
+    steps.groundFeet(plan, F, J3, 0);
+    for (const h of referenceAnkles(plan)) for (const y of h) expect(Math.abs(y - stand)).toBeLessThan(0.005); // measured: 3.3 mm
+    expect(plan[1]).toBeLessThan(pelvis - 0.02);
+  });
+
   it('ground: a plan floating up or sinking through the floor is put on it, its posture kept', () => {
     const steps = new FootSteps(skel);
     // frames sunk by up to 0.5 m and floating up to 1.45 m (the page's plans rose 0.3 m in 14 s); one foot lifted 8 cm

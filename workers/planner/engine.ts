@@ -82,6 +82,8 @@ function yieldToTasks(): Promise<void> {
   });
 }
 
+/** how the IK solves legs and arms, which FootSteps must know to ground a foot where the IK will put it */
+const LIMBS = { twoBoneLimbs: true };
 /** IK frames solved between two yields */
 const IK_CHUNK = 10;
 /** hinge change (rad) between two solved frames beyond which the frame between is solved too */
@@ -107,8 +109,8 @@ export class PlannerEngine {
     readonly backend: Backend,
   ) {
     this.rep = new Representation(opts.sidecar, opts.skeleton);
-    this.ik = new PoseIk(opts.skeleton, { twoBoneLimbs: true });
-    this.steps = new FootSteps(opts.skeleton);
+    this.ik = new PoseIk(opts.skeleton, LIMBS);
+    this.steps = new FootSteps(opts.skeleton, LIMBS);
   }
 
   static async create(opts: EngineOptions): Promise<PlannerEngine> {
