@@ -45,6 +45,7 @@ const skel = core.parseSkeletonText(file('public/models/skeleton.json').toString
 const plannerFile = 'public/models/planner.onnx', model = new Uint8Array(file(plannerFile));
 const sidecar = core.parseSidecarText(file('public/models/planner.json').toString(), 'public/models/planner.json');
 const layout = core.layoutForSkeleton(skel);
+const TRACED = ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot'], HEAD = skel.jointNames.indexOf('head');
 
 const spec = (() => {
   const sim = core.Simulation.load(mj, xml, xmlFile, skel);
@@ -148,11 +149,11 @@ async function run(i) {
     core.buildObservation(spec, inputs, obs);
     sim.finishStep(await policy.act(obs), reset);
     publish();
-    if (t >= 0) minHead = Math.min(minHead, state.reactorJoints[3 * 15 + 1]);
+    if (t >= 0) minHead = Math.min(minHead, state.reactorJoints[3 * HEAD + 1]);
     if (TRACE && t >= 0) {
       const plan = plannedAt(sim.simTime);
-      // pelvis, head, ankles and toes (skeleton.json order) of the body, the actor and the followed plan
-      const js = [0, 15, 7, 8, 10, 11];
+      // pelvis, head, ankles and toes of the body, the actor and the followed plan
+      const js = TRACED.map((n) => skel.jointNames.indexOf(n));
       trace.push({ t: r(t, 3), reset: !!reset, plan: client.plan?.id ?? null, body: jointsAt(state.reactorJoints, js), actor: jointsAt(state.actorJoints, js),
         planned: plan ? jointsAt(plan, js) : null, contacts: state.contactsReactorActor,
         // MuJoCo frame (Z-up): the body and its observed reference one control step ahead, as the policy sees them
@@ -166,7 +167,7 @@ async function run(i) {
   await Promise.all(worker.due.map((d) => d.reply)); // a plan still out must not outlive the run's engine
   engine.dispose();
   sim.delete();
-  if (TRACE) writeFileSync(TRACE.replace('.json', `-${SEED + i}.json`), JSON.stringify({ joints: ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot'], trace }));
+  if (TRACE) writeFileSync(TRACE.replace('.json', `-${SEED + i}.json`), JSON.stringify({ joints: TRACED, trace }));
   return { standUps, minHead: r(minHead, 2), plans };
 }
 
