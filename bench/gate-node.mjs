@@ -8,8 +8,9 @@
 // from the next by ±2–3 stand-ups for timing reasons no one controls, this runs a minute in ~10 s, and a change is
 // compared over the same seeds.
 //   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 2] [--seed 0] [--policy DIR]
-//                            [--idle] [--no-planner] [--no-actor-collisions] [--trace FILE.json]
-// --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --trace: per
+//                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--trace FILE.json]
+// --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --deadband: the
+// planner client's historyDeadband (src/planner/history.ts) instead of its default; --trace: per
 // control step the pelvis, head, ankles and toes of the body, the actor and the followed plan, into FILE-<seed>.json.
 // Prints one line per run (stand-ups, when) and one JSON summary.
 import { readFileSync, writeFileSync } from 'node:fs';
@@ -23,6 +24,7 @@ const opt = (name, d) => (args.includes(name) ? args[args.indexOf(name) + 1] : d
 const RUNS = Number(opt('--runs', 10)), SECONDS = Number(opt('--seconds', 60)), LATENCY = Number(opt('--latency', 2));
 const SEED = Number(opt('--seed', 0)), POLICY_DIR = opt('--policy', 'public/models');
 const STEPS = args.includes('--idle') ? [] : SCRIPT;
+const DEADBAND = opt('--deadband', null) === null ? null : Number(opt('--deadband', 0));
 const NO_CONTACT = args.includes('--no-actor-collisions'), TRACE = opt('--trace', null);
 /** s of sim time before the script starts: the planner's history fills and the first plans come, as before the gate */
 const WARMUP_S = 2;
@@ -46,6 +48,7 @@ const plannerFile = 'public/models/planner.onnx', model = new Uint8Array(file(pl
 const sidecar = core.parseSidecarText(file('public/models/planner.json').toString(), 'public/models/planner.json');
 const layout = core.layoutForSkeleton(skel);
 const TRACED = ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot'], HEAD = skel.jointNames.indexOf('head');
+const ANKLES = ['left_ankle', 'right_ankle'].map((n) => skel.jointNames.indexOf(n)), STAND = skel.rest[3 * ANKLES[0] + 1], ON_AIR_M = 0.015;
 
 const spec = (() => {
   const sim = core.Simulation.load(mj, xml, xmlFile, skel);
@@ -118,7 +121,8 @@ async function run(i) {
   };
   const client = new core.PlannerClient({
     model: new ArrayBuffer(0), modelFile: plannerFile, sidecar, skeleton: skel, physics, standby: false,
-    createWorker: () => worker, settings: { planTimeoutMs: 1e9, silenceTimeoutMs: 1e9, enabled: !args.includes('--no-planner') },
+    createWorker: () => worker,
+    settings: { planTimeoutMs: 1e9, silenceTimeoutMs: 1e9, enabled: !args.includes('--no-planner'), ...(DEADBAND !== null ? { historyDeadband: DEADBAND } : {}) },
   });
   const h = {
     walkTo: (x, z) => puppet.walkTo(x, z),
@@ -127,6 +131,7 @@ async function run(i) {
     state: () => ({ reactor: { joints: [[state.reactorJoints[0], state.reactorJoints[1], state.reactorJoints[2]]] } }),
   };
   const standUps = [], trace = [];
+  let onAir = 0;
   const jointsAt = (a, js) => js.flatMap((j) => [a[3 * j], a[3 * j + 1], a[3 * j + 2]].map((v) => r(v, 3)));
   const plannedAt = (t) => {
     const p = client.plan;
@@ -150,6 +155,8 @@ async function run(i) {
     sim.finishStep(await policy.act(obs), reset);
     publish();
     if (t >= 0) minHead = Math.min(minHead, state.reactorJoints[3 * HEAD + 1]);
+    // the observed reference one step ahead with both ankles over the floor (MuJoCo z): a body told to stand on air
+    if (t >= 0 && ANKLES.every((j) => inputs.refFuture[3 * j + 2] - STAND > ON_AIR_M)) onAir++;
     if (TRACE && t >= 0) {
       const plan = plannedAt(sim.simTime);
       // pelvis, head, ankles and toes of the body, the actor and the followed plan
@@ -168,16 +175,17 @@ async function run(i) {
   engine.dispose();
   sim.delete();
   if (TRACE) writeFileSync(TRACE.replace('.json', `-${SEED + i}.json`), JSON.stringify({ joints: TRACED, trace }));
-  return { standUps, minHead: r(minHead, 2), plans };
+  return { standUps, minHead: r(minHead, 2), plans, onAir };
 }
 
-const all = [];
+const all = [], onAir = [];
 const t0 = performance.now();
 for (let i = 0; i < RUNS; i++) {
   const res = await run(i);
   all.push(res.standUps.length);
+  onAir.push(res.onAir);
   console.error(`run ${i} (seed ${SEED + i}): ${res.standUps.length} stand-ups${res.standUps.length ? ` at ${res.standUps.join(', ')} s` : ''}; `
-    + `lowest head ${res.minHead} m, ${res.plans} plans`);
+    + `lowest head ${res.minHead} m, ${res.plans} plans, ${res.onAir} control steps with the reference's feet both over ${ON_AIR_M} m up`);
 }
 await policy.release();
 const mean = all.reduce((a, b) => a + b, 0) / all.length;
@@ -185,5 +193,6 @@ const sd = Math.sqrt(all.reduce((a, b) => a + (b - mean) ** 2, 0) / Math.max(1, 
 console.log(JSON.stringify({
   runs: RUNS, seconds: SECONDS, latency_steps: LATENCY, seed: SEED, policy: POLICY_DIR,
   stand_ups: all, mean: r(mean, 2), sd: r(sd, 2), runs_without: all.filter((n) => n === 0).length,
+  reference_on_air_steps: onAir.reduce((a, b) => a + b, 0),
   wall_s: r((performance.now() - t0) / 1000, 0),
 }));

@@ -212,7 +212,7 @@ export class FootSteps {
       const o = t * frameSize + offset;
       if (bob) {
         for (let j = 0; j < this.skel.nJoints; j++) a[o + 3 * j + 1] -= k[n * t + 8];
-        this.lowerToReach(a, o, t, SIDES.map((s, i) => [s, k[n * t + 3 * i], k[n * t + 3 * i + 2]]));
+        this.lowerToReach(a, o, t, SIDES.map((s, i) => [s, k[n * t + 3 * i], k[n * t + 3 * i + 1], k[n * t + 3 * i + 2]]));
       }
       SIDES.forEach((s, i) => {
         this.ankle[s].fromArray(k, n * t + 3 * i);
@@ -289,7 +289,11 @@ export class FootSteps {
     }
     for (let t = 0; t < F; t++) {
       const o = t * frameSize + offset;
-      this.lowerToReach(a, o, t, grounded.map((s) => [s, a[o + 3 * this.legs[s].ankle], a[o + 3 * this.legs[s].ankle + 2]]));
+      // every foot: a grounded one on the floor, the others (lifted, or stepping on their own) where the plan has them
+      this.lowerToReach(a, o, t, SIDES.map((s) => {
+        const ak = o + 3 * this.legs[s].ankle;
+        return [s, a[ak], grounded.includes(s) ? this.stand : a[ak + 1], a[ak + 2]];
+      }));
       for (const s of grounded) this.putDown(a, o, s, this.stand, this.solveHip(a, o, s, t));
     }
   }
@@ -302,17 +306,17 @@ export class FootSteps {
 
   /**
    * Lowers the frame at a[o] (plan frame t) as far as it takes for each leg, from the hip where the reference will
-   * have it, to reach the floor at its foot's ground point (x, z) no straighter than REACH_SHARE of its length. The planner's
+   * have it, to reach its ankle's target (x, y, z) no straighter than REACH_SHARE of its length. The planner's
    * legs are not the simulated body's: its standing pelvis rose to 1.01 m in the page's idle minute, from where the
    * body's legs end 5 cm over the floor, and the body, given a reference standing on air, fell (bench/gate-node.mjs
    * --idle, session 34).
    */
-  private lowerToReach(a: Float32Array | Float64Array, o: number, t: number, feet: [Side, number, number][]): void {
+  private lowerToReach(a: Float32Array | Float64Array, o: number, t: number, feet: [Side, number, number, number][]): void {
     let drop = 0;
-    for (const [s, x, z] of feet) {
+    for (const [s, x, y, z] of feet) {
       const hip = this.solveHip(a, o, s, t), u = this.u[s];
       const reach = REACH_SHARE * (u.thigh.length() + u.shin.length()), across = Math.hypot(x - hip.x, z - hip.z);
-      drop = Math.max(drop, hip.y - this.stand - Math.sqrt(Math.max(0, reach * reach - across * across)));
+      drop = Math.max(drop, hip.y - y - Math.sqrt(Math.max(0, reach * reach - across * across)));
     }
     if (drop > 0) for (let j = 0; j < this.skel.nJoints; j++) a[o + 3 * j + 1] -= drop;
   }
