@@ -7,7 +7,7 @@
 // seed (the planner's noise); runs differ only in it. Where a Chromium gate run takes a minute of wall time and differs
 // from the next by ±2–3 stand-ups for timing reasons no one controls, this runs a minute in ~10 s, and a change is
 // compared over the same seeds.
-//   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 2] [--seed 0] [--policy DIR]
+//   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 1] [--seed 0] [--policy DIR]
 //                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--trace FILE.json]
 // --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --deadband: the
 // planner client's historyDeadband (src/planner/history.ts) instead of its default; --trace: per
@@ -21,7 +21,9 @@ import { r } from './stats.mjs';
 
 const args = process.argv.slice(2);
 const opt = (name, d) => (args.includes(name) ? args[args.indexOf(name) + 1] : d);
-const RUNS = Number(opt('--runs', 10)), SECONDS = Number(opt('--seconds', 60)), LATENCY = Number(opt('--latency', 2));
+// latency 1: the page's plans in Chromium on the 2-core machine were followed 1 control step after their history
+// ended (planner.ageAtUse: median and 90th percentile 0.033 s, at most 0.2 s, over a gate minute; session 34)
+const RUNS = Number(opt('--runs', 10)), SECONDS = Number(opt('--seconds', 60)), LATENCY = Number(opt('--latency', 1));
 const SEED = Number(opt('--seed', 0)), POLICY_DIR = opt('--policy', 'public/models');
 const STEPS = args.includes('--idle') ? [] : SCRIPT;
 const DEADBAND = opt('--deadband', null) === null ? null : Number(opt('--deadband', 0));
