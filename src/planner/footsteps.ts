@@ -51,7 +51,7 @@ const STEP_MOVE_M = 0.03;
 const CREEP_FROM_M = 0.005;
 /** m: a standing reference's ankle this far off the floor, up or down, is put on it (groundFeet) */
 const FLOOR_M = 0.001;
-/** share of a leg's length (thigh + shin) that a grounded foot's leg may reach: straighter, the frame is lowered (groundFeet) */
+/** share of a leg's length (thigh + shin) it may stretch to toward its ankle's target: straighter, the frame is lowered (lowerToReach) */
 const REACH_SHARE = 0.999;
 /** floats per plan frame in FootSteps' track: both ankles (2 × 3), both foot yaws, the bob, the pelvis's heading */
 const TRACK = 10;
@@ -194,7 +194,8 @@ export class FootSteps {
 
   /**
    * For the IK's input, a copy of the plan that apply() just stepped: the whole body as low as the gait's bob (and
-   * lower where the legs would not reach the steps, lowerToReach), the legs solved again onto the same steps. A pelvis held at standing height cannot reach a long step (walking at
+   * lower where the legs would not reach the steps, lowerToReach), the legs solved again onto the same steps. A
+   * pelvis held at standing height cannot reach a long step (walking at
    * 1.2 m/s the simulated head sank to 0.86 × standing without it, 0.94 with it). The bob stays out of the plan
    * itself, the planner's next history: the next plan continued the lowered body and its steps lowered it again,
    * 1.5–4.5 cm a plan while walking, and in the page's minute of puppeting the plans' pelvis sank from 0.95 to
@@ -272,8 +273,8 @@ export class FootSteps {
    * (by more than FLOOR_M, and never up by more than CREEP_M: higher is a lift the plan means; nor a foot that the
    * plan steps with, see pinFeet) goes on the floor under the plan's ankle, its yaw kept, the leg solved from the hip
    * where the reference will have it and written moved by the plan's hip minus that one, so that the IK's bone
-   * directions rebuild it there (two-bone legs reach it as written). A frame whose legs cannot reach the floor from
-   * there is lowered first (lowerToReach).
+   * directions rebuild it there (two-bone legs reach it as written). A frame whose legs cannot reach their targets
+   * from there is lowered first (lowerToReach).
    */
   groundFeet(a: Float32Array | Float64Array, F: number, frameSize: number, offset: number): void {
     this.fitRoots(a, F, frameSize, offset);
