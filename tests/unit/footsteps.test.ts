@@ -189,8 +189,8 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
       return out;
     };
     /** each frame's ankle heights in the reference (FK of PoseIk's solution) */
-    const referenceAnkles = (p: Float64Array) => {
-      const ik = new PoseIk(skel), ref = new Float64Array(size), pos = new Float64Array(J3);
+    const referenceAnkles = (p: Float64Array, twoBoneLimbs = false) => {
+      const ik = new PoseIk(skel, { twoBoneLimbs }), ref = new Float64Array(size), pos = new Float64Array(J3);
       return Array.from({ length: F }, (_, t) => {
         ik.solve(p, t * J3, ref, 0);
         forwardKinematics(skel, ref.subarray(0, 3), ref.subarray(3, 7), ref.subarray(7), pos);
@@ -210,6 +210,12 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
         for (let c = 0; c < 3; c++) expect(creeping[t * J3 + 3 * j + c]).toBe(own[t * J3 + 3 * j + c]);
       }
     }
+    // with two-bone legs (the page's IK) the same plan's feet go on the floor too: the legs reach the ankles as
+    // written, so they are not moved by the plan's hip minus the reference's as for bone-by-bone legs
+    const twoBone = new FootSteps(skel, { twoBoneLimbs: true }), two = plan(0.03);
+    expect(twoBone.apply(two, F, history, H, J3, 0)).toBe(false);
+    twoBone.groundFeet(two, F, J3, 0);
+    for (const h of referenceAnkles(two, true)) for (const y of h) expect(Math.abs(y - stand)).toBeLessThan(0.006);
     // a foot lifted 10 cm is meant: it stays up
     const lifted = plan(0.1);
     steps.groundFeet(lifted, F, J3, 0);
