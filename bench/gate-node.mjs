@@ -38,7 +38,7 @@ export { PlannerEngine } from './workers/planner/engine.ts';
 export { PlannerClient } from './src/planner/client.ts';
 export { parseSidecarText } from './src/planner/sidecar.ts';
 export { parseSkeletonText } from './src/core/skeleton.ts';
-export { layoutForSkeleton, createState, decodeScalars, DEFAULT_SETTINGS } from './src/core/protocol.ts';
+export { layoutForSkeleton, createState, decodeScalars, DEFAULT_SETTINGS, POSE } from './src/core/protocol.ts';
 export { Puppet } from './src/actor/puppet.ts';
 export { restPose, jointPositions, bodyPoses } from './src/actor/pose.ts';
 `, 'gate-node');
@@ -49,7 +49,8 @@ const skel = core.parseSkeletonText(file('public/models/skeleton.json').toString
 const plannerFile = 'public/models/planner.onnx', model = new Uint8Array(file(plannerFile));
 const sidecar = core.parseSidecarText(file('public/models/planner.json').toString(), 'public/models/planner.json');
 const layout = core.layoutForSkeleton(skel);
-const TRACED = ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot'], HEAD = skel.jointNames.indexOf('head');
+const TRACED = ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot'], TRACED_AT = TRACED.map((n) => skel.jointNames.indexOf(n));
+const HEAD = skel.jointNames.indexOf('head'), PEOPLE = Object.keys(sidecar.people).length;
 const ANKLES = ['left_ankle', 'right_ankle'].map((n) => skel.jointNames.indexOf(n)), STAND = skel.rest[3 * ANKLES[0] + 1], ON_AIR_M = 0.015;
 
 const spec = (() => {
@@ -61,8 +62,8 @@ const spec = (() => {
 const policy = await core.Policy.load(new Uint8Array(file(`${POLICY_DIR}/policy.onnx`)), `${POLICY_DIR}/policy.onnx`, spec);
 
 /**
- * A planner worker in this thread: a plan asked for is made at once and answered `latency` control steps later
- * (what the page's worker takes, ~30–90 ms), so the timing, and with it the run, repeats exactly.
+ * A planner worker in this thread: a plan asked for is made at once and answered LATENCY control steps later, so the
+ * timing, and with it the run, repeats exactly.
  */
 class InlineWorker {
   listeners = [];
@@ -113,7 +114,7 @@ async function run(i) {
   const a0 = state.actorBodies, qw = a0[3], qx = a0[4], qy = a0[5], qz = a0[6];
   const fx = 2 * (qx * qz + qw * qy), fz = 1 - 2 * (qx * qx + qy * qy); // the body's z axis, turned
   const puppet = new core.Puppet(skel, { x: a0[0], z: a0[2], heading: Math.atan2(fx, fz) });
-  const pose = core.restPose(skel), actorJoints = new Float64Array(skel.nJoints * 3), actorBodies = new Float64Array(skel.nBodies * 7);
+  const pose = core.restPose(skel), actorJoints = new Float64Array(skel.nJoints * 3), actorBodies = new Float64Array(skel.nBodies * core.POSE);
   const worker = new InlineWorker(engine, 100_000 * (SEED + i));
   const physics = {
     pushReference: (frames, o) => (o.resets === undefined || o.resets >= sim.resetCount) && sim.setReference(frames, o.t0, o.replace ?? true),
@@ -137,9 +138,9 @@ async function run(i) {
   const jointsAt = (a, js) => js.flatMap((j) => [a[3 * j], a[3 * j + 1], a[3 * j + 2]].map((v) => r(v, 3)));
   const plannedAt = (t) => {
     const p = client.plan;
-    const f = p && Math.round((t - p.histEnd) * skel.fps) - 1, P = 2, J3 = 3 * skel.nJoints;
+    const f = p && Math.round((t - p.histEnd) * skel.fps) - 1, J3 = 3 * skel.nJoints, at = (f * PEOPLE + sidecar.people.reactor) * J3;
     if (!p || f < 0 || f >= sidecar.future) return null;
-    return p.future.subarray((f * P + sidecar.people.reactor) * J3, (f * P + sidecar.people.reactor + 1) * J3);
+    return p.future.subarray(at, at + J3);
   };
   let next = 0, minHead = Infinity;
   const steps = Math.round((WARMUP_S + SECONDS) / sim.controlDt);
@@ -162,11 +163,10 @@ async function run(i) {
     if (TRACE && t >= 0) {
       const plan = plannedAt(sim.simTime);
       // pelvis, head, ankles and toes of the body, the actor and the followed plan
-      const js = TRACED.map((n) => skel.jointNames.indexOf(n));
-      trace.push({ t: r(t, 3), reset: !!reset, plan: client.plan?.id ?? null, body: jointsAt(state.reactorJoints, js), actor: jointsAt(state.actorJoints, js),
-        planned: plan ? jointsAt(plan, js) : null, contacts: state.contactsReactorActor,
+      trace.push({ t: r(t, 3), reset: !!reset, plan: client.plan?.id ?? null, body: jointsAt(state.reactorJoints, TRACED_AT), actor: jointsAt(state.actorJoints, TRACED_AT),
+        planned: plan ? jointsAt(plan, TRACED_AT) : null, contacts: state.contactsReactorActor,
         // MuJoCo frame (Z-up): the body and its observed reference one control step ahead, as the policy sees them
-        mj_body: jointsAt(inputs.pos, js), mj_ref: jointsAt(inputs.refFuture, js) });
+        mj_body: jointsAt(inputs.pos, TRACED_AT), mj_ref: jointsAt(inputs.refFuture, TRACED_AT) });
     }
     await worker.deliver(sim.controlStep);
     client.update(state);
