@@ -32,7 +32,6 @@ import { SIDES, type Side } from '../actor/body';
 import { Gait } from '../actor/gait';
 import { twoBoneIK } from '../actor/ik';
 import { offsetOf } from '../actor/pose';
-import { forwardKinematics } from '../core/fk';
 import type { Skeleton } from '../core/skeleton';
 import { rootRotation } from './ik';
 
@@ -53,6 +52,12 @@ const CREEP_FROM_M = 0.005;
 const FLOOR_M = 0.001;
 /** share of a leg's length (thigh + shin) it may stretch to toward its ankle's target: straighter, the frame is lowered (lowerToReach) */
 const REACH_SHARE = 0.999;
+/**
+ * The gait's feet this many times as far apart as the hips (11.8 cm either side of the path for the 1.7 m body). Steps
+ * under the hips, as the data's, fell more in the quality gate: 3.5 against 2.7 stand-ups a minute over seeds 0-39 of
+ * bench/gate-node.mjs (session 35). 4/3 is about what the standing pose's 2 degrees of hip abduction gave before.
+ */
+export const STEP_WIDTH = 4 / 3;
 /** floats per plan frame in FootSteps' track: both ankles (2 × 3), both foot yaws, the bob, the pelvis's heading */
 const TRACK = 10;
 
@@ -102,11 +107,10 @@ export class FootSteps {
     this.legs = { left: leg('left'), right: leg('right') };
     const u = (l: Leg) => ({ thigh: offsetOf(skel, l.knee), shin: offsetOf(skel, l.ankle), foot: offsetOf(skel, l.foot) });
     this.u = { left: u(this.legs.left), right: u(this.legs.right) };
-    // feet as wide as the reactor stands (its idle reference is the default pose), planted as low as the rest pose's
-    const L = this.legs.left, pose = new Float64Array(3 * skel.nJoints);
-    forwardKinematics(skel, [0, skel.rest[1], 0], [1, 0, 0, 0], skel.defaultPose, pose);
+    // feet STEP_WIDTH times as far apart as the hips, planted as low as the rest pose's
+    const L = this.legs.left;
     this.stand = skel.rest[3 * L.ankle + 1];
-    this.gait = new Gait(Math.abs(pose[3 * L.ankle] - pose[0]), this.stand);
+    this.gait = new Gait(STEP_WIDTH * Math.abs(skel.rest[3 * L.hip] - skel.rest[0]), this.stand);
   }
 
   /**

@@ -2,7 +2,7 @@ import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
 import { forwardKinematics } from '../../src/core/fk';
 import { parseSkeletonText } from '../../src/core/skeleton';
-import { FootSteps } from '../../src/planner/footsteps';
+import { FootSteps, STEP_WIDTH } from '../../src/planner/footsteps';
 import { PoseIk } from '../../src/planner/ik';
 
 const skel = parseSkeletonText(readFileSync('public/models/skeleton.json', 'utf8'), 'public/models/skeleton.json');
@@ -121,7 +121,9 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
     const far = plant(0.15), end = (F - 1) * J3 + 3 * a;
     expect(far.stepped).toBe(true);
     expect(Math.max(...Array.from({ length: F }, (_, t) => ankleHeight(far.plan, t, a))) - stand).toBeGreaterThan(0.02);
-    expect(Math.abs(far.plan[end] - history[last])).toBeLessThan(0.01); // back under the hip, where it stood
+    // back beside the pelvis, at the gait's width (wider than the standing pose's: STEP_WIDTH)
+    const gaitX = history[last - 3 * a] + STEP_WIDTH * (skel.rest[3 * id('left_hip')] - skel.rest[0]);
+    expect(Math.abs(far.plan[end] - gaitX)).toBeLessThan(0.01);
     // the other foot stays where the history had it, flat on the floor
     const r = id('right_ankle');
     for (let t = 0; t < F; t++) {

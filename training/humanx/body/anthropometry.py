@@ -188,8 +188,12 @@ SIM_TIMESTEP = 1.0 / 240.0  # 8 physics steps per 30 Hz control step
 FRICTION = 1.0
 
 # --- the standing pose (arms down, soft knees), radians per (x, y, z) hinge --
+# The feet stand under the hips, as every person of the procedural data stands (motion.py: half_width is the rest
+# pose's ankle spacing; 0.18 +- 0.014 m over the idle clips). With 2 deg of hip abduction the reactor stood 7 cm wider
+# than any stance the planner had seen, and its plans drew the feet in, a slide no planted foot can follow: the idle
+# gate (bench/gate-node.mjs --idle) fell 4.4 times a minute, 2.0 with the feet under the hips.
 _DEFAULT_POSE_LEFT_DEG = {
-    "left_hip": (-4, 0, 2), "left_knee": (8, 0, 0), "left_ankle": (-4, 0, -2),
+    "left_hip": (-4, 0, 0), "left_knee": (8, 0, 0), "left_ankle": (-4, 0, 0),
     "left_shoulder": (0, 0, -78), "left_elbow": (0, -12, 0),
 }
 
