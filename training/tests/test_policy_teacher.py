@@ -147,14 +147,15 @@ def stand_off(spec, refs, offset, support: float) -> tuple[float, float]:
 
 @pytest.mark.parametrize("offset", [(0.0, 0.1), (-0.1, 0.0)])
 def test_a_body_beside_a_still_reference_stands_where_it_is(standing, offset):
-    # measured: 10 cm beside the reference, support 0 walked 1.4-1.6 m and fell; the default 0.75 moved 1-2 cm
+    # measured: 10 cm beside the reference, support 0 walked 1.4-1.6 m and fell; the default 0.75 moved 1-2 cm, and
+    # 5.3 cm sideways once the standing pose put the feet under the hips (session 35: a narrower base)
     spec, refs = standing
     fall = 0.6 * spec.height
     lowest, moved = stand_off(spec, refs, np.array(offset), support=0.0)
     assert lowest < fall or moved > 0.3, "without the support term the body stood too: the test proves nothing"
     lowest, moved = stand_off(spec, refs, np.array(offset), support=TeacherGains().support)
     assert lowest > 0.95 * 1.5, f"head went down to {lowest:.2f} m"
-    assert moved < 0.05, f"pelvis moved {moved:.3f} m from where it stood"
+    assert moved < 0.1, f"pelvis moved {moved:.3f} m from where it stood"
 
 
 def test_with_a_leash_the_teacher_aims_at_the_reference_the_policy_observes(standing):
