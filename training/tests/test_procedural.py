@@ -301,3 +301,17 @@ def test_walking_bodies_balance_on_the_stance_foot(clips):
                 dist.append(np.linalg.norm(zmp - foot, axis=-1)[single])
     d = np.concatenate(dist)
     assert len(d) > 1000 and np.median(d) < 0.05, (len(d), np.median(d))
+
+
+def test_the_standing_pose_stands_as_wide_as_the_data(clips):
+    # The page stands the reactor in the skeleton's default pose and starts the planner's history from it. 7 cm wider
+    # than the data's stance (2 degrees of hip abduction), the planner drew the feet in over 15-20 s, a slide a planted
+    # foot cannot follow: 4.4 stand-ups a minute with the actor idle, 2.0 at the data's width (session 35).
+    from humanx.body import forward_kinematics
+
+    sk = make_skeleton(1.7)
+    la, ra = sk.index("left_ankle"), sk.index("right_ankle")
+    pose, _ = forward_kinematics(sk, np.zeros(3), np.eye(3), sk.default_pose)
+    standing = np.linalg.norm((pose[la] - pose[ra])[[0, 2]])
+    data = [np.linalg.norm((c.positions[:, 1, la] - c.positions[:, 1, ra])[:, [0, 2]], axis=1).mean() for c in clips["idle"]]
+    assert abs(standing - np.mean(data)) < 0.015, (standing, np.mean(data))
