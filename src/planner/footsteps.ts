@@ -53,9 +53,10 @@ const FLOOR_M = 0.001;
 /** share of a leg's length (thigh + shin) it may stretch to toward its ankle's target: straighter, the frame is lowered (lowerToReach) */
 const REACH_SHARE = 0.999;
 /**
- * The gait's feet this many times as far apart as the hips (11.8 cm either side of the path for the 1.7 m body). Steps
- * under the hips, as the data's, fell more in the quality gate: 3.5 against 2.7 stand-ups a minute over seeds 0-39 of
- * bench/gate-node.mjs (session 35). 4/3 is about what the standing pose's 2 degrees of hip abduction gave before.
+ * The gait's feet this many times as far apart as the hips (11.8 cm either side of the path for the 1.7 m body). With
+ * steps under the hips, as the data's (and the IK's defaults narrowed with them), the quality gate fell more: 3.5
+ * against 2.7 stand-ups a minute over seeds 0-39 of bench/gate-node.mjs (session 35). 4/3 is about what the standing
+ * pose's 2 degrees of hip abduction gave before.
  */
 export const STEP_WIDTH = 4 / 3;
 /** floats per plan frame in FootSteps' track: both ankles (2 × 3), both foot yaws, the bob, the pelvis's heading */
