@@ -1,6 +1,6 @@
 // The Node benchmarks run the page's TypeScript core outside the browser: esbuild bundles an entry
 // (re-exports of the modules a benchmark needs) next to node_modules, so its bare imports resolve.
-import { mkdirSync } from 'node:fs';
+import { mkdirSync, rmSync } from 'node:fs';
 import { dirname, join } from 'node:path';
 import { fileURLToPath, pathToFileURL } from 'node:url';
 import { build } from 'esbuild';
@@ -11,7 +11,9 @@ export const ROOT = join(dirname(fileURLToPath(import.meta.url)), '..');
 export async function importCore(entry, name) {
   const outdir = join(ROOT, 'node_modules/.cache/humanx-bench');
   mkdirSync(outdir, { recursive: true });
-  const outfile = join(outdir, `${name}.mjs`);
+  // one file per process: two benchmarks started together overwrote each other's bundle while it loaded
+  const outfile = join(outdir, `${name}-${process.pid}.mjs`);
+  process.on('exit', () => rmSync(outfile, { force: true }));
   await build({
     stdin: { contents: entry, resolveDir: ROOT, loader: 'ts' },
     bundle: true, format: 'esm', platform: 'node', target: 'node20', packages: 'external', outfile, logLevel: 'error',
