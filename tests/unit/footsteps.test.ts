@@ -32,6 +32,15 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
   const H = 20, F = 40, speed = 0.7;
   const history = frames(H, () => 0);
   const stand = skel.rest[3 * ANKLES[0] + 1]; // a planted ankle's height: the rest pose's, feet flat
+  /** each frame's ankle heights in the reference (FK of PoseIk's solution, bone by bone or with two-bone limbs) */
+  const referenceAnkles = (p: Float64Array, twoBoneLimbs = false) => {
+    const ik = new PoseIk(skel, { twoBoneLimbs }), ref = new Float64Array(7 + skel.nHinges), pos = new Float64Array(J3);
+    return Array.from({ length: F }, (_, t) => {
+      ik.solve(p, t * J3, ref, 0);
+      forwardKinematics(skel, ref.subarray(0, 3), ref.subarray(3, 7), ref.subarray(7), pos);
+      return ANKLES.map((j) => pos[3 * j + 1]);
+    });
+  };
 
   it('a pelvis gliding 0.9 m at 0.7 m/s: the feet lift, stand still while down, and keep up with the body', () => {
     const plan = frames(F, (t) => (speed * (t + 1)) / fps), glided = plan.slice(), steps = new FootSteps(skel);
@@ -163,7 +172,7 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
   });
 
   it('groundFeet: the IK\'s copy of a standing plan puts the reference\'s feet on the floor, whatever the plan\'s bones', () => {
-    const a = id('left_ankle'), knee = skel.dofNames.indexOf('left_knee_x'), size = 7 + skel.nHinges;
+    const a = id('left_ankle'), knee = skel.dofNames.indexOf('left_knee_x');
     /**
      * standing with the feet on the floor, the left knee bending until the ankle is `top` m up at the last frame,
      * the pelvis joint 1.5 cm below where the skeleton has it over the hips (the planner's bodies are not the page's)
@@ -189,15 +198,6 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
         out[t * J3 + 1] -= 0.015;
       }
       return out;
-    };
-    /** each frame's ankle heights in the reference (FK of PoseIk's solution) */
-    const referenceAnkles = (p: Float64Array, twoBoneLimbs = false) => {
-      const ik = new PoseIk(skel, { twoBoneLimbs }), ref = new Float64Array(size), pos = new Float64Array(J3);
-      return Array.from({ length: F }, (_, t) => {
-        ik.solve(p, t * J3, ref, 0);
-        forwardKinematics(skel, ref.subarray(0, 3), ref.subarray(3, 7), ref.subarray(7), pos);
-        return ANKLES.map((j) => pos[3 * j + 1]);
-      });
     };
     const steps = new FootSteps(skel), creeping = plan(0.03);
     expect(steps.apply(creeping, F, history, H, J3, 0)).toBe(false);
@@ -225,7 +225,7 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
   });
 
   it('groundFeet with two-bone legs: a plan standing taller than the body\'s legs reach is lowered until they reach the floor', () => {
-    const size = 7 + skel.nHinges, rise = 0.03;
+    const rise = 0.03;
     // the default pose on the floor, everything above the knees 3 cm higher: the planner's legs are longer than the
     // skeleton's, and its standing pelvis drifts up (to 1.01 m in the page's idle minute, bench/gate-node.mjs --idle)
     const frame = new Float64Array(J3);
@@ -234,21 +234,13 @@ describe('FootSteps: the plan\'s legs step instead of gliding', () => {
     for (let j = 0; j < J; j++) frame[3 * j + 1] += LEGS.includes(j) ? -down : rise - down;
     const plan = new Float64Array(F * J3);
     for (let t = 0; t < F; t++) plan.set(frame, t * J3);
-    const referenceAnkles = (p: Float64Array) => {
-      const ik = new PoseIk(skel, { twoBoneLimbs: true }), ref = new Float64Array(size), pos = new Float64Array(J3);
-      return Array.from({ length: F }, (_, t) => {
-        ik.solve(p, t * J3, ref, 0);
-        forwardKinematics(skel, ref.subarray(0, 3), ref.subarray(3, 7), ref.subarray(7), pos);
-        return ANKLES.map((j) => pos[3 * j + 1]);
-      });
-    };
     const steps = new FootSteps(skel, { twoBoneLimbs: true });
     expect(steps.apply(plan, F, history, H, J3, 0)).toBe(false);
     // as planned, the reference's straight legs end over the floor
-    expect(Math.min(...referenceAnkles(plan).flat()) - stand).toBeGreaterThan(0.02);
+    expect(Math.min(...referenceAnkles(plan, true).flat()) - stand).toBeGreaterThan(0.02);
     const pelvis = plan[1];
     steps.groundFeet(plan, F, J3, 0);
-    for (const h of referenceAnkles(plan)) for (const y of h) expect(Math.abs(y - stand)).toBeLessThan(0.005); // measured: 3.3 mm
+    for (const h of referenceAnkles(plan, true)) for (const y of h) expect(Math.abs(y - stand)).toBeLessThan(0.005); // measured: 3.3 mm
     expect(plan[1]).toBeLessThan(pelvis - 0.02);
   });
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from humanx.body import make_skeleton
+from humanx.body import forward_kinematics, make_skeleton
 from humanx.cli import main
 from humanx.data import load_clips
 from humanx.data.procedural import KINDS, generate_clip, preset_prompts
@@ -307,8 +307,6 @@ def test_the_standing_pose_stands_as_wide_as_the_data(clips):
     # The page stands the reactor in the skeleton's default pose and starts the planner's history from it. 7 cm wider
     # than the data's stance (2 degrees of hip abduction), the planner drew the feet in over 15-20 s, a slide a planted
     # foot cannot follow: 4.4 stand-ups a minute with the actor idle, 2.0 at the data's width (session 35).
-    from humanx.body import forward_kinematics
-
     sk = make_skeleton(1.7)
     la, ra = sk.index("left_ankle"), sk.index("right_ankle")
     pose, _ = forward_kinematics(sk, np.zeros(3), np.eye(3), sk.default_pose)
