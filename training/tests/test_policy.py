@@ -316,6 +316,25 @@ def test_mismatched_capture_raises_w(spec, refs):
     assert wrong.step(np.zeros((4, 63)))[4]["w"] > 0.02
 
 
+def test_a_walk_in_brings_the_captured_actor_to_its_gap_from_the_body_and_the_plan_with_it(model, spec):
+    refs = build_reference_set(model, spec, synthetic_clips(2, 3000, seed=2))  # long enough to start anywhere
+    env = make_env(spec, refs, actor_noise=0.0, mismatch_prob=0.0, actor_collisions=False, walk_in_prob=1.0,
+                   walk_in_within=0.0, walk_in_speed=2.0, walk_in_gap=0.3, episode_frames=1000)
+    gap, target = env.walk_in[:, 2].copy(), None
+    start = np.linalg.norm(env.real_hist[:, -1, 0, :2] - np.stack([d.xpos[env.pelvis, :2] for d in env.datas]), axis=1)
+    closest = start.copy()
+    for _ in range(45):
+        _, _, _, _, terms = env.step(np.zeros((4, 63)))
+        if target is None:
+            target = env.walk_in[:, 4:6].copy()
+        closest = np.minimum(closest, np.linalg.norm(env.real_hist[:, -1, 0, :2] - target, axis=1))
+        assert terms["w"] == pytest.approx(0.0, abs=1e-9)  # ŷ walks in too: the page's planner sees the actor
+    assert np.all(env.steps == 45)  # no episode ended: a shoved body is not off its reference
+    assert np.all(start > gap + 0.3)
+    assert np.all(env.walk_in[:, 6] >= 0)  # every actor arrived
+    np.testing.assert_allclose(closest, gap, atol=0.02)
+
+
 # --- AMP -----------------------------------------------------------------------------
 @pytest.fixture
 def one_torch_thread():

@@ -63,6 +63,16 @@ class EnvConfig:
     # body, as after a shove): in the page a body that set off at 0.3-0.4 m/s beside a still plan ran on and fell.
     start_push_prob: float = 0.0
     start_push: float = 0.0  # m/s
+    # A share of training episodes in which the captured actor walks into the reactor: from a random moment of the
+    # episode's first `walk_in_within` s, y_real (and ŷ with it: the page's planner sees the actor it plans for) glides
+    # over the floor at up to `walk_in_speed` m/s toward where the body's pelvis stood then, stops `walk_in_gap` m short
+    # (pelvis to pelvis; drawn up to it), holds 0.5-3 s and glides back. The page's gate walks the actor into the
+    # reactor to a hug's distance, and a student trained only on the data's pairs (none but hugs come within 0.4 m)
+    # fell there or leaned on the actor and fell when it left (docs/policy/README.md, session 36).
+    walk_in_prob: float = 0.0
+    walk_in_speed: float = 1.0  # m/s
+    walk_in_gap: float = 0.3  # m
+    walk_in_within: float = 5.0  # s
     seed: int = 0
 
 
@@ -120,6 +130,11 @@ class TrackingEnv:
         self.real_hist = np.zeros((n, a, len(spec.joint_names), 3))  # y_real, oldest first
         self.feat = np.zeros((n, spec.self_dim))
         self.ref_shift = np.zeros((n, 2))  # the observed reference's move over the floor (spec.ref_leash)
+        # walk-in episodes (EnvConfig.walk_in_prob): per env [first step, speed m/s, gap m, hold steps, target x, y,
+        # step it arrived (-1: not yet)], all -1 for other episodes; the actor's glide over the floor so far, per frame
+        # of the actor window
+        self.walk_in = np.full((n, 7), -1.0)
+        self.actor_shift = np.zeros((n, a, 2))
         self.transitions: list[np.ndarray] = []  # (s, s') pairs for the AMP discriminator
         self.last_terms: dict[str, float] = {}
         self.reset(np.arange(n))
@@ -140,7 +155,39 @@ class TrackingEnv:
             s2, l2 = self.refs.starts[c2], self.refs.lengths[c2]
             src[mm] = s2 + (self.mismatch[e] - s2 + frames[mm] - self.start[e]) % l2
         noise = self.rng.normal(0.0, self.cfg.actor_noise, (len(env),) + self.refs.actor.shape[1:])
-        return self.refs.actor[src] + noise
+        out = self.refs.actor[src] + noise
+        out[..., :2] += self.actor_shift[env, -1][:, None]
+        return out
+
+    def _walk_in_step(self, frames: np.ndarray) -> None:
+        """One control step of the walk-in episodes' glide: the newest shift of the actor window, for `frames`."""
+        w, dt = self.walk_in, 1.0 / self.spec.fps
+        shift = self.actor_shift[:, -1].copy()
+        for i in np.flatnonzero(w[:, 0] >= 0):
+            if self.steps[i] < w[i, 0]:
+                continue
+            if w[i, 6] < 0 and self.steps[i] == w[i, 0]:
+                w[i, 4:6] = self.datas[i].xpos[self.pelvis, :2]
+            pelvis = self.refs.actor[frames[i], 0, :2] + shift[i]
+            if w[i, 6] < 0:  # toward the target, stopping `gap` short of it
+                d = w[i, 4:6] - pelvis
+                n = np.linalg.norm(d)
+                go = min(w[i, 1] * dt, max(n - w[i, 2], 0.0))
+                shift[i] += d / max(n, 1e-9) * go
+                if n - go <= w[i, 2] + 1e-6:
+                    w[i, 6] = self.steps[i]
+            elif self.steps[i] >= w[i, 6] + w[i, 3]:  # back along the way it came
+                n = np.linalg.norm(shift[i])
+                shift[i] *= max(0.0, 1.0 - w[i, 1] * dt / max(n, 1e-9))
+        self.actor_shift = np.concatenate([self.actor_shift[:, 1:], shift[:, None]], 1)
+
+    def _planned_actor(self, past: np.ndarray) -> np.ndarray:
+        """ŷ over the actor window (`past`: (N, a) absolute frames): the clip's actor, gliding as y_real in walk-ins."""
+        plan = self.refs.actor[past]
+        if np.any(self.walk_in[:, 0] >= 0):
+            plan = plan.copy()
+            plan[..., :2] += self.actor_shift[:, :, None]
+        return plan
 
     def _source_clip(self, frames: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.refs.starts, frames, side="right") - 1
@@ -207,6 +254,15 @@ class TrackingEnv:
             v = cfg.start_push * self.rng.random(k)
             push = np.zeros((len(env), 2))
             push[pushed] = np.stack([v * np.cos(ang), v * np.sin(ang)], 1)
+        self.walk_in[env] = -1.0
+        if cfg.walk_in_prob > 0:  # drawn only then, as above
+            walks = env[self.rng.random(len(env)) < cfg.walk_in_prob]
+            k, fps = len(walks), self.spec.fps
+            self.walk_in[walks, 0] = self.rng.integers(0, max(1, int(cfg.walk_in_within * fps)), k)
+            self.walk_in[walks, 1] = cfg.walk_in_speed * self.rng.uniform(0.5, 1.0, k)
+            self.walk_in[walks, 2] = cfg.walk_in_gap * self.rng.random(k)
+            self.walk_in[walks, 3] = self.rng.uniform(0.5, 3.0, k) * fps
+            self.mismatch[walks] = -1
         self._begin(env, shift, push)
 
     def set_references(self, refs: ReferenceSet) -> None:
@@ -231,12 +287,14 @@ class TrackingEnv:
         self.frame[env] = self.start[env] = self.refs.starts[clips] + into
         self.steps[env] = 0
         self.mismatch[env] = -1
+        self.walk_in[env] = -1.0
         self._begin(env, shift, push)
 
     def _begin(self, env: np.ndarray, shift: np.ndarray | None = None, push: np.ndarray | None = None) -> None:
         """Put envs at their chosen clip/frame: the reference state (moved by `shift`, (len(env), 3): dx, dy, dyaw;
         `push` (len(env), 2): m/s added to the body's ground velocity), y_real history, features."""
         refs, a = self.refs, self.spec.actor_window
+        self.actor_shift[env] = 0.0
         for k in range(a):
             self.real_hist[env, k] = self._real_actor(env, self._clip_frame(env, k - a + 1))
         for k, i in enumerate(env):
@@ -286,7 +344,7 @@ class TrackingEnv:
         a = self.spec.actor_window
         fut = np.stack([self._clip_frame(env, o) for o in self.spec.ref_offsets], 1)
         past = np.stack([self._clip_frame(env, o) for o in range(-a + 1, 1)], 1)
-        plan = self.refs.actor[past][:, :, self.key]
+        plan = self._planned_actor(past)[:, :, self.key]
         real = self.real_hist[:, :, self.key]
         ref = self.refs.pos[fut] if self.refs.window is None else self.refs.window[self.frame[env]]
         if self.spec.ref_leash:
@@ -313,6 +371,7 @@ class TrackingEnv:
         nxt = self._clip_frame(env, 1)
         q_next, q_after = (self.refs.qpos[f][:, self.act_qpos] for f in (nxt, self._clip_frame(env, 2)))
         ctrl = spec.actions_to_ctrl(actions, spec.pd_base(q_next, q_after))
+        self._walk_in_step(nxt)
         real = self._real_actor(env, nxt)
         self.real_hist = np.concatenate([self.real_hist[:, 1:], real[:, None]], 1)
         self._set_actor(env, real)
@@ -340,12 +399,13 @@ class TrackingEnv:
         r_default = R.default_pose(self._ground_local(st["pos"], st["rot"]), self.default_ground)
         r_root = R.root_proximity(st["pos"][:, 0], real[:, 0])
         past = np.stack([self._clip_frame(env, o) for o in range(-spec.actor_window + 1, 1)], 1)
-        w = R.actor_weight(refs.actor[past], self.real_hist) if self.cfg.actor_aware else np.zeros(n)
+        w = R.actor_weight(self._planned_actor(past), self.real_hist) if self.cfg.actor_aware else np.zeros(n)
         reward = np.where(finite, R.total(w, r_g, r_amp, r_energy, r_default, r_root), 0.0)
 
         fell = st["pos"][:, self.head, 2] < self.cfg.fall_head_frac * spec.height
         far = np.linalg.norm(st["pos"][:, 0] - refs.pos[f, 0], axis=-1) > self.cfg.max_root_dist
-        terminated = ~finite | fell | (far & (self.mismatch < 0))
+        # a body shoved off its reference by a walk-in is no failure of tracking: only its fall ends the episode
+        terminated = ~finite | fell | (far & (self.mismatch < 0) & (self.walk_in[:, 0] < 0))
         clip_end = f >= refs.starts[self.clip] + refs.lengths[self.clip] - 1
         timed_out = ~terminated & (clip_end | (self.steps >= self.cfg.episode_frames))
         self.last_terms = {
