@@ -8,10 +8,11 @@
 // from the next by ±2–3 stand-ups for timing reasons no one controls, this runs a minute in ~10 s, and a change is
 // compared over the same seeds.
 //   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 1] [--seed 0] [--policy DIR]
-//                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--trace FILE.json]
+//                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--trace FILE.json] [--xml FILE]
 // --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --deadband: the
 // planner client's historyDeadband (src/planner/history.ts) instead of its default; --trace: per
-// control step the pelvis, head, ankles and toes of the body, the actor and the followed plan, into FILE-<seed>.json.
+// control step the pelvis, head, ankles and toes of the body, the actor and the followed plan, into FILE-<seed>.json;
+// --xml: another humanoid.xml for the simulation (a physics variant; the planner's skeleton stays the shipped one).
 // Prints one line per run (stand-ups, when) and one JSON summary.
 import { readFileSync, writeFileSync } from 'node:fs';
 import { resolve } from 'node:path';
@@ -44,7 +45,7 @@ export { restPose, jointPositions, bodyPoses } from './src/actor/pose.ts';
 `, 'gate-node');
 const mj = await (await import('mujoco')).default();
 const file = (f) => readFileSync(resolve(ROOT, f));
-const xmlFile = 'public/models/humanoid.xml', xml = file(xmlFile).toString();
+const xmlFile = opt('--xml', 'public/models/humanoid.xml'), xml = file(xmlFile).toString();
 const skel = core.parseSkeletonText(file('public/models/skeleton.json').toString(), 'public/models/skeleton.json');
 const plannerFile = 'public/models/planner.onnx', model = new Uint8Array(file(plannerFile));
 const sidecar = core.parseSidecarText(file('public/models/planner.json').toString(), 'public/models/planner.json');
