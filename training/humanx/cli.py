@@ -252,7 +252,7 @@ def cmd_train_policy(args: argparse.Namespace) -> None:
 
     try:
         cfg = PolicyTrainConfig.load(Path(args.config) if args.config else CONFIGS / "cpu.json")
-        for key in ("data", "out", "iterations", "max_clips", "num_envs", "init"):
+        for key in ("data", "out", "iterations", "max_clips", "num_envs", "init", "seed"):
             if getattr(args, key) is not None:
                 setattr(cfg, key, getattr(args, key))
         if cfg.iterations < (0 if cfg.distill else 1) or cfg.num_envs < 1:
@@ -523,6 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--iterations", type=int, help="total PPO iterations (overrides; with --resume: run on to this)")
     tp.add_argument("--max-clips", type=int, help="use the first N clips (overrides; 0 = all)")
     tp.add_argument("--num-envs", type=int, help="parallel environments (overrides)")
+    tp.add_argument("--seed", type=int, help="random seed (overrides): another member of an ensemble from the same recipe")
     tp.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt (or mid-distillation, OUT/distill-state.pt)")
     tp.add_argument("--curves", help="also write the curves PNG here (e.g. under docs/)")
     tp.add_argument("--no-progress", action="store_true", help="no progress bar")

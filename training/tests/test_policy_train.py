@@ -60,9 +60,10 @@ def test_tiny_run_writes_the_run_folder_and_resumes(tmp_path):
     path = tmp_path / "tiny.json"
     path.write_text(json.dumps(cfg))
     run = tmp_path / "run"
-    args = ["train-policy", "--config", str(path), "--data", str(clips), "--out", str(run), "--no-progress"]
+    args = ["train-policy", "--config", str(path), "--data", str(clips), "--out", str(run), "--no-progress", "--seed", "7"]
 
     assert main(args) == 0
+    assert json.loads((run / "config.json").read_text())["seed"] == 7 != cfg["seed"]  # --seed overrides the config's
     rows = list(csv.DictReader(open(run / "log.csv")))
     assert [int(r["iteration"]) for r in rows] == [0, 1]
     assert float(rows[0]["assist"]) == cfg["curriculum"]["assist_start"] > 0 and float(rows[0]["actor_noise"]) == 0.0
