@@ -3,10 +3,11 @@
 // (8 substeps at 240 Hz → one 30 Hz control step) and real-time factor, for the
 // reactor standing idle and for the actor pushing into it; plus the time a
 // crashed worker takes to be running again (PhysicsClient + worker thread).
-// Usage: node bench/physics-node.mjs [--seconds 10] [--no-restart]
+// Usage: node bench/physics-node.mjs [--seconds 10] [--no-restart] [--xml FILE]
+// --xml: another humanoid.xml (a physics variant, e.g. another <option>); the skeleton stays the shipped one.
 // Prints one JSON object. The page measures the same in Chromium via window.humanx.
 import { readFileSync } from 'node:fs';
-import { join } from 'node:path';
+import { join, resolve } from 'node:path';
 import { ROOT as root, importCore } from './bundle.mjs';
 import { pct, r } from './stats.mjs';
 
@@ -22,8 +23,8 @@ export { nodeWorker, workerBundle } from './tests/integration/node-worker.ts';
 `, 'core');
 const mj = await (await import('mujoco')).default();
 
-const xmlFile = 'public/models/humanoid.xml';
-const xml = readFileSync(join(root, xmlFile), 'utf8');
+const xmlFile = args.includes('--xml') ? args[args.indexOf('--xml') + 1] : 'public/models/humanoid.xml';
+const xml = readFileSync(resolve(root, xmlFile), 'utf8');
 const skeleton = core.parseSkeletonText(readFileSync(join(root, 'public/models/skeleton.json'), 'utf8'), 'public/models/skeleton.json');
 const L = core.stateLayout(skeleton.nBodies, skeleton.nJoints, skeleton.nHinges);
 
