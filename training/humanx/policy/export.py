@@ -120,8 +120,14 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
     sidecar = dict(sidecars[0])
     sidecar["onnx"] = {**sidecars[0]["onnx"], "ir_version": merged.ir_version, "max_abs_diff_vs_members_mean": err}
     sidecar["onnx"].pop("max_abs_diff_vs_torch", None)
-    records = [c.get("training", {}) for c in sidecars]
-    sidecar["training"] = {"task": "the mean of several policies' actions", "members": [str(m) for m in members],
+    names, records = [], []
+    for m, c in zip(members, sidecars):
+        name, record, k = str(m), c.get("training", {}), split_member(Path(m))[1]
+        if k is not None and "member_training" in record:  # member k's own record, not its ensemble's
+            name, record = record["members"][k], record["member_training"][k]
+        names.append(name)
+        records.append(record)
+    sidecar["training"] = {"task": "the mean of several policies' actions", "members": names,
                            "iterations": max(int(r.get("iterations", 0)) for r in records),  # PPO's, as for one policy
                            "member_training": records}
     text = json.dumps(sidecar, indent=1, allow_nan=False) + "\n"
