@@ -16,7 +16,7 @@ from humanx.data.clip import ACTOR, REACTOR
 from humanx.policy import rewards as R
 from humanx.policy.actor_pose import ActorPlacer
 from humanx.policy.amp import AMPTrainer
-from humanx.policy.env import EnvConfig, TrackingEnv
+from humanx.policy.env import WALK_ARRIVED, WALK_GAP, WALK_TARGET, EnvConfig, TrackingEnv
 from humanx.policy.obs import build_obs
 from humanx.policy.reference import build_reference_set, qpos_from_page, synthetic_clips
 from humanx.policy.spec import load_spec, spec_to_json
@@ -320,18 +320,18 @@ def test_a_walk_in_brings_the_captured_actor_to_its_gap_from_the_body_and_the_pl
     refs = build_reference_set(model, spec, synthetic_clips(2, 3000, seed=2))  # long enough to start anywhere
     env = make_env(spec, refs, actor_noise=0.0, mismatch_prob=0.0, actor_collisions=False, walk_in_prob=1.0,
                    walk_in_within=0.0, walk_in_speed=2.0, walk_in_gap=0.3, episode_frames=1000)
-    gap, target = env.walk_in[:, 2].copy(), None
+    gap, target = env.walk_in[:, WALK_GAP].copy(), None
     start = np.linalg.norm(env.real_hist[:, -1, 0, :2] - np.stack([d.xpos[env.pelvis, :2] for d in env.datas]), axis=1)
     closest = start.copy()
     for _ in range(45):
         _, _, _, _, terms = env.step(np.zeros((4, 63)))
         if target is None:
-            target = env.walk_in[:, 4:6].copy()
+            target = env.walk_in[:, WALK_TARGET].copy()
         closest = np.minimum(closest, np.linalg.norm(env.real_hist[:, -1, 0, :2] - target, axis=1))
         assert terms["w"] == pytest.approx(0.0, abs=1e-9)  # ŷ walks in too: the page's planner sees the actor
     assert np.all(env.steps == 45)  # no episode ended: a shoved body is not off its reference
     assert np.all(start > gap + 0.3)
-    assert np.all(env.walk_in[:, 6] >= 0)  # every actor arrived
+    assert np.all(env.walk_in[:, WALK_ARRIVED] >= 0)  # every actor arrived
     np.testing.assert_allclose(closest, gap, atol=0.02)
 
 

@@ -27,6 +27,9 @@ from .obs import build_obs, heading_inverse, self_features, to_local
 from .reference import ReferenceSet
 from .spec import FALL_HEAD_FRAC, PolicySpec
 
+# columns of TrackingEnv.walk_in: the step the walk begins, its speed (m/s), the gap it stops short (m), how many steps
+# it holds there, its target (x, y: where the pelvis stood when it began) and the step it arrived (-1: not yet)
+WALK_BEGIN, WALK_SPEED, WALK_GAP, WALK_HOLD, WALK_TARGET, WALK_ARRIVED, WALK_COLUMNS = 0, 1, 2, 3, slice(4, 6), 6, 7
 
 @dataclass
 class EnvConfig:
@@ -130,10 +133,9 @@ class TrackingEnv:
         self.real_hist = np.zeros((n, a, len(spec.joint_names), 3))  # y_real, oldest first
         self.feat = np.zeros((n, spec.self_dim))
         self.ref_shift = np.zeros((n, 2))  # the observed reference's move over the floor (spec.ref_leash)
-        # walk-in episodes (EnvConfig.walk_in_prob): per env [first step, speed m/s, gap m, hold steps, target x, y,
-        # step it arrived (-1: not yet)], all -1 for other episodes; the actor's glide over the floor so far, per frame
-        # of the actor window
-        self.walk_in = np.full((n, 7), -1.0)
+        # walk-in episodes (EnvConfig.walk_in_prob): per env the WALK_* columns, all -1 for other episodes; the
+        # actor's glide over the floor so far, per frame of the actor window
+        self.walk_in = np.full((n, WALK_COLUMNS), -1.0)
         self.actor_shift = np.zeros((n, a, 2))
         self.transitions: list[np.ndarray] = []  # (s, s') pairs for the AMP discriminator
         self.last_terms: dict[str, float] = {}
@@ -163,28 +165,28 @@ class TrackingEnv:
         """One control step of the walk-in episodes' glide: the newest shift of the actor window, for `frames`."""
         w, dt = self.walk_in, 1.0 / self.spec.fps
         shift = self.actor_shift[:, -1].copy()
-        for i in np.flatnonzero(w[:, 0] >= 0):
-            if self.steps[i] < w[i, 0]:
+        for i in np.flatnonzero(w[:, WALK_BEGIN] >= 0):
+            if self.steps[i] < w[i, WALK_BEGIN]:
                 continue
-            if w[i, 6] < 0 and self.steps[i] == w[i, 0]:
-                w[i, 4:6] = self.datas[i].xpos[self.pelvis, :2]
+            if w[i, WALK_ARRIVED] < 0 and self.steps[i] == w[i, WALK_BEGIN]:
+                w[i, WALK_TARGET] = self.datas[i].xpos[self.pelvis, :2]
             pelvis = self.refs.actor[frames[i], 0, :2] + shift[i]
-            if w[i, 6] < 0:  # toward the target, stopping `gap` short of it
-                d = w[i, 4:6] - pelvis
+            if w[i, WALK_ARRIVED] < 0:  # toward the target, stopping `gap` short of it
+                d = w[i, WALK_TARGET] - pelvis
                 n = np.linalg.norm(d)
-                go = min(w[i, 1] * dt, max(n - w[i, 2], 0.0))
+                go = min(w[i, WALK_SPEED] * dt, max(n - w[i, WALK_GAP], 0.0))
                 shift[i] += d / max(n, 1e-9) * go
-                if n - go <= w[i, 2] + 1e-6:
-                    w[i, 6] = self.steps[i]
-            elif self.steps[i] >= w[i, 6] + w[i, 3]:  # back along the way it came
+                if n - go <= w[i, WALK_GAP] + 1e-6:
+                    w[i, WALK_ARRIVED] = self.steps[i]
+            elif self.steps[i] >= w[i, WALK_ARRIVED] + w[i, WALK_HOLD]:  # back along the way it came
                 n = np.linalg.norm(shift[i])
-                shift[i] *= max(0.0, 1.0 - w[i, 1] * dt / max(n, 1e-9))
+                shift[i] *= max(0.0, 1.0 - w[i, WALK_SPEED] * dt / max(n, 1e-9))
         self.actor_shift = np.concatenate([self.actor_shift[:, 1:], shift[:, None]], 1)
 
     def _planned_actor(self, past: np.ndarray) -> np.ndarray:
         """ŷ over the actor window (`past`: (N, a) absolute frames): the clip's actor, gliding as y_real in walk-ins."""
         plan = self.refs.actor[past]
-        if np.any(self.walk_in[:, 0] >= 0):
+        if np.any(self.walk_in[:, WALK_BEGIN] >= 0):
             plan = plan.copy()
             plan[..., :2] += self.actor_shift[:, :, None]
         return plan
@@ -258,10 +260,10 @@ class TrackingEnv:
         if cfg.walk_in_prob > 0:  # drawn only then, as above
             walks = env[self.rng.random(len(env)) < cfg.walk_in_prob]
             k, fps = len(walks), self.spec.fps
-            self.walk_in[walks, 0] = self.rng.integers(0, max(1, int(cfg.walk_in_within * fps)), k)
-            self.walk_in[walks, 1] = cfg.walk_in_speed * self.rng.uniform(0.5, 1.0, k)
-            self.walk_in[walks, 2] = cfg.walk_in_gap * self.rng.random(k)
-            self.walk_in[walks, 3] = self.rng.uniform(0.5, 3.0, k) * fps
+            self.walk_in[walks, WALK_BEGIN] = self.rng.integers(0, max(1, int(cfg.walk_in_within * fps)), k)
+            self.walk_in[walks, WALK_SPEED] = cfg.walk_in_speed * self.rng.uniform(0.5, 1.0, k)
+            self.walk_in[walks, WALK_GAP] = cfg.walk_in_gap * self.rng.random(k)
+            self.walk_in[walks, WALK_HOLD] = self.rng.uniform(0.5, 3.0, k) * fps
             self.mismatch[walks] = -1
         self._begin(env, shift, push)
 
@@ -405,7 +407,7 @@ class TrackingEnv:
         fell = st["pos"][:, self.head, 2] < self.cfg.fall_head_frac * spec.height
         far = np.linalg.norm(st["pos"][:, 0] - refs.pos[f, 0], axis=-1) > self.cfg.max_root_dist
         # a body shoved off its reference by a walk-in is no failure of tracking: only its fall ends the episode
-        terminated = ~finite | fell | (far & (self.mismatch < 0) & (self.walk_in[:, 0] < 0))
+        terminated = ~finite | fell | (far & (self.mismatch < 0) & (self.walk_in[:, WALK_BEGIN] < 0))
         clip_end = f >= refs.starts[self.clip] + refs.lengths[self.clip] - 1
         timed_out = ~terminated & (clip_end | (self.steps >= self.cfg.episode_frames))
         self.last_terms = {
