@@ -11,7 +11,8 @@
 //                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--trace FILE.json] [--xml FILE]
 // --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --deadband: the
 // planner client's historyDeadband (src/planner/history.ts) instead of its default; --trace: per
-// control step the pelvis, head, ankles and toes of the body, the actor and the followed plan, into FILE-<seed>.json;
+// control step the pelvis, head, ankles and toes of the body, the actor and the followed plan, and which of the
+// reactor's geoms touch which of the actor's, how deep, into FILE-<seed>.json;
 // --xml: another humanoid.xml for the simulation (a physics variant; the planner's skeleton stays the shipped one).
 // Prints one line per run (stand-ups, when) and one JSON summary.
 import { readFileSync, writeFileSync } from 'node:fs';
@@ -165,7 +166,7 @@ async function run(i) {
       const plan = plannedAt(sim.simTime);
       // pelvis, head, ankles and toes of the body, the actor and the followed plan
       trace.push({ t: r(t, 3), reset: !!reset, plan: client.plan?.id ?? null, body: jointsAt(state.reactorJoints, TRACED_AT), actor: jointsAt(state.actorJoints, TRACED_AT),
-        planned: plan ? jointsAt(plan, TRACED_AT) : null, contacts: state.contactsReactorActor,
+        planned: plan ? jointsAt(plan, TRACED_AT) : null, contacts: state.contactsReactorActor, touching: sim.reactorActorContacts(),
         // MuJoCo frame (Z-up): the body and its observed reference one control step ahead, as the policy sees them
         mj_body: jointsAt(inputs.pos, TRACED_AT), mj_ref: jointsAt(inputs.refFuture, TRACED_AT) });
     }

@@ -891,6 +891,27 @@ export class Simulation {
     return [fs, ts];
   }
 
+  /** The reactor's geoms touching the actor's now, as "reactor geom~actor geom" -> deepest penetration (m, < 0). */
+  reactorActorContacts(): Record<string, number> {
+    const d = this.data, m = this.model, owner = this.geomOwner, out: Record<string, number> = {};
+    const con = d.contact, GEOM = this.mj.mjtObj.mjOBJ_GEOM.value;
+    try {
+      for (let i = 0; i < d.ncon; i++) {
+        const c = con.get(i);
+        if (!c) continue;
+        const [g1, g2, dist] = [c.geom1, c.geom2, c.dist];
+        c.delete();
+        if (!((owner[g1] === 2 && owner[g2] === 3) || (owner[g1] === 3 && owner[g2] === 2))) continue;
+        const [r, a] = owner[g1] === 2 ? [g1, g2] : [g2, g1];
+        const key = `${this.mj.mj_id2name(m, GEOM, r)}~${this.mj.mj_id2name(m, GEOM, a)}`;
+        out[key] = Math.min(out[key] ?? 0, dist);
+      }
+    } finally {
+      con.delete();
+    }
+    return out;
+  }
+
   private countContacts(): void {
     const d = this.data, owner = this.geomOwner;
     let ra = 0, rf = 0;
