@@ -215,6 +215,10 @@ def test_a_refitted_run_keeps_its_rounds_student_and_the_two_average_into_one_po
     again = json.loads((tmp_path / "again" / "policy.json").read_text())["training"]  # member 1's own name and record
     assert again["members"] == [str(members[1]), str(members[0])]
     assert again["member_training"][0] == side["training"]["member_training"][1]
+    # and the members of that one, which holds another ensemble's member (as the shipped trio does)
+    assert main(["ensemble-policy", f"{tmp_path / 'again' / 'policy.onnx'}#0", f"{tmp_path / 'again' / 'policy.onnx'}#1",
+                 str(members[1]), "--out", str(tmp_path / "trio")]) == 0
+    np.testing.assert_allclose(act(tmp_path / "trio" / "policy.onnx"), (2 * b + a) / 3, atol=1e-5)
     assert main(["ensemble-policy", f"{both}#2", str(members[0]), "--out", str(tmp_path / "no")]) != 0
     assert "no member 2" in capsys.readouterr().err and not (tmp_path / "no").exists()
 

@@ -77,10 +77,11 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
             onnx.checker.check_model(models[-1])
         except (OSError, ValueError, DecodeError, onnx.checker.ValidationError) as e:
             raise DataError(f"{m}: not a policy.onnx with a readable policy.json beside it ({type(e).__name__})") from None
-        if k is not None:
-            if not any(f"m{k}_actions" in n.output for n in models[-1].graph.node):
+        if k is not None:  # the k-th input of the ensemble's Mean (its names may hold an earlier ensemble's prefix)
+            means = [n for n in models[-1].graph.node if n.op_type == "Mean" and "actions" in n.output]
+            if not means or k >= len(means[0].input):
                 raise DataError(f"{m}: no member {k} in it")
-            models[-1] = onnx.utils.Extractor(onnx.shape_inference.infer_shapes(models[-1])).extract_model(["obs"], [f"m{k}_actions"])
+            models[-1] = onnx.utils.Extractor(onnx.shape_inference.infer_shapes(models[-1])).extract_model(["obs"], [means[0].input[k]])
     interface = [{k: v for k, v in c.items() if k not in ("onnx", "training")} for c in sidecars]
     for m, c in zip(members[1:], interface[1:]):
         if c != interface[0]:
