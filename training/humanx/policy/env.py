@@ -31,6 +31,7 @@ from .spec import FALL_HEAD_FRAC, PolicySpec
 # it holds there, its target (x, y: where the pelvis stood when it began) and the step it arrived (-1: not yet)
 WALK_BEGIN, WALK_SPEED, WALK_GAP, WALK_HOLD, WALK_TARGET, WALK_ARRIVED, WALK_COLUMNS = 0, 1, 2, 3, slice(4, 6), 6, 7
 
+
 @dataclass
 class EnvConfig:
     num_envs: int = 16
