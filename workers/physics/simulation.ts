@@ -893,46 +893,45 @@ export class Simulation {
 
   /** The reactor's geoms touching the actor's now, as "reactor geom~actor geom" -> deepest penetration (m, < 0). */
   reactorActorContacts(): Record<string, number> {
-    const d = this.data, m = this.model, owner = this.geomOwner, out: Record<string, number> = {};
-    const con = d.contact, GEOM = this.mj.mjtObj.mjOBJ_GEOM.value;
-    try {
-      for (let i = 0; i < d.ncon; i++) {
-        const c = con.get(i);
-        if (!c) continue;
-        const [g1, g2, dist] = [c.geom1, c.geom2, c.dist];
-        c.delete();
-        if (!((owner[g1] === 2 && owner[g2] === 3) || (owner[g1] === 3 && owner[g2] === 2))) continue;
-        const [r, a] = owner[g1] === 2 ? [g1, g2] : [g2, g1];
-        const key = `${this.mj.mj_id2name(m, GEOM, r)}~${this.mj.mj_id2name(m, GEOM, a)}`;
-        out[key] = Math.min(out[key] ?? 0, dist);
-      }
-    } finally {
-      con.delete();
-    }
+    const owner = this.geomOwner, out: Record<string, number> = {};
+    const name = (g: number) => this.mj.mj_id2name(this.model, this.mj.mjtObj.mjOBJ_GEOM.value, g);
+    this.eachContact((g1, g2, dist) => {
+      const [r, a] = owner[g1] === 2 ? [g1, g2] : [g2, g1];
+      if (owner[r] !== 2 || owner[a] !== 3) return;
+      const key = `${name(r)}~${name(a)}`;
+      out[key] = Math.min(out[key] ?? 0, dist);
+    });
     return out;
   }
 
   private countContacts(): void {
-    const d = this.data, owner = this.geomOwner;
+    const owner = this.geomOwner;
     let ra = 0, rf = 0;
-    const n = d.ncon;
-    if (n > 0) {
-      const con = d.contact;
-      try {
-        for (let i = 0; i < n; i++) {
-          const c = con.get(i);
-          if (!c) continue;
-          const a = owner[c.geom1], b = owner[c.geom2];
-          c.delete();
-          if ((a === 2 && b === 3) || (a === 3 && b === 2)) ra++;
-          else if ((a === 2 && b === 1) || (a === 1 && b === 2)) rf++;
-        }
-      } finally {
-        con.delete();
-      }
-    }
+    this.eachContact((g1, g2) => {
+      const a = owner[g1], b = owner[g2];
+      if ((a === 2 && b === 3) || (a === 3 && b === 2)) ra++;
+      else if ((a === 2 && b === 1) || (a === 1 && b === 2)) rf++;
+    });
     this.contactsReactorActor = ra;
     this.contactsReactorFloor = rf;
+  }
+
+  /** Calls fn with each of MuJoCo's current contacts (its two geoms and their distance); frees every handle it gets. */
+  private eachContact(fn: (geom1: number, geom2: number, dist: number) => void): void {
+    const d = this.data, n = d.ncon;
+    if (n === 0) return;
+    const con = d.contact;
+    try {
+      for (let i = 0; i < n; i++) {
+        const c = con.get(i);
+        if (!c) continue;
+        const [g1, g2, dist] = [c.geom1, c.geom2, c.dist];
+        c.delete();
+        fn(g1, g2, dist);
+      }
+    } finally {
+      con.delete();
+    }
   }
 }
 
