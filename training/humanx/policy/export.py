@@ -68,7 +68,7 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
 
     if len(members) < 2:
         raise DataError("an ensemble needs at least two policies")
-    sidecars, models = [], []
+    sidecars, models, names, records = [], [], [], []
     for m in members:
         file, k = split_member(Path(m))
         try:
@@ -82,6 +82,11 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
             if not means or k >= len(means[0].input):
                 raise DataError(f"{m}: no member {k} in it")
             models[-1] = onnx.utils.Extractor(onnx.shape_inference.infer_shapes(models[-1])).extract_model(["obs"], [means[0].input[k]])
+        name, record = str(m), sidecars[-1].get("training", {})
+        if k is not None and "member_training" in record:  # member k's own record, not its ensemble's
+            name, record = record["members"][k], record["member_training"][k]
+        names.append(name)
+        records.append(record)
     interface = [{k: v for k, v in c.items() if k not in ("onnx", "training")} for c in sidecars]
     for m, c in zip(members[1:], interface[1:]):
         if c != interface[0]:
@@ -121,13 +126,6 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
     sidecar = dict(sidecars[0])
     sidecar["onnx"] = {**sidecars[0]["onnx"], "ir_version": merged.ir_version, "max_abs_diff_vs_members_mean": err}
     sidecar["onnx"].pop("max_abs_diff_vs_torch", None)
-    names, records = [], []
-    for m, c in zip(members, sidecars):
-        name, record, k = str(m), c.get("training", {}), split_member(Path(m))[1]
-        if k is not None and "member_training" in record:  # member k's own record, not its ensemble's
-            name, record = record["members"][k], record["member_training"][k]
-        names.append(name)
-        records.append(record)
     sidecar["training"] = {"task": "the mean of several policies' actions", "members": names,
                            "iterations": max(int(r.get("iterations", 0)) for r in records),  # PPO's, as for one policy
                            "member_training": records}
