@@ -44,6 +44,7 @@ describe('Simulation (MuJoCo WASM)', () => {
     expect(minHead).toBeGreaterThan(UPRIGHT);
     expect(sim.contactsReactorFloor).toBeGreaterThan(0);
     expect(sim.contactsReactorActor).toBe(0); // the actor starts 1.5 m away
+    expect(sim.reactorActorContacts()).toEqual({});
     expect(maxForce).toBeLessThanOrEqual(sim.settings.assistMaxForce);
     expect(sim.simTime).toBeCloseTo(10, 6);
     sim.delete();
@@ -76,10 +77,11 @@ describe('Simulation (MuJoCo WASM)', () => {
       for (let b = 0; b < s.nBodies; b++) pose[POSE * b + 2] = actor0[POSE * b + 2] - dz;
       return pose;
     };
-    let contacts = 0, maxForce = 0, minHead = Infinity;
+    let contacts = 0, maxForce = 0, minHead = Infinity, pairs: Record<string, number> = {};
     for (let i = 0; i < steps(3); i++) {
       sim.setActor(walkIn(i));
       expect(sim.step().reset).toBeUndefined();
+      if (sim.contactsReactorActor > contacts) pairs = sim.reactorActorContacts();
       contacts = Math.max(contacts, sim.contactsReactorActor);
       maxForce = Math.max(maxForce, sim.assistForce);
       minHead = Math.min(minHead, sim.reactorBodyPosition(HEAD)[1]);
@@ -87,6 +89,14 @@ describe('Simulation (MuJoCo WASM)', () => {
     expect(minHead).toBeGreaterThan(UPRIGHT);
     const p1 = sim.reactorBodyPosition(0);
     expect(contacts).toBeGreaterThan(0);
+    // the same contacts by name, the reactor's geom first, each as deep as its deepest contact
+    const named = Object.entries(pairs);
+    expect(named.length).toBeGreaterThan(0);
+    expect(named.length).toBeLessThanOrEqual(contacts);
+    for (const [pair, depth] of named) {
+      expect(pair).toMatch(/^(?!actor_)\w+~actor_\w+$/);
+      expect(depth).toBeLessThanOrEqual(0);
+    }
     expect(p0[2] - p1[2]).toBeGreaterThan(0.05); // pushed backward (−Z), more than a few cm
     expect(maxForce).toBeLessThanOrEqual(300 + 1e-9);
     // the mocap bodies went where they were told (Y-up in, Y-up out)
