@@ -20,8 +20,9 @@ def cmd_body(args: argparse.Namespace) -> None:
 
     if not 1.2 <= args.height <= 2.2:
         raise UserError(f"--height {args.height} is outside 1.2-2.2 m")
-    xml, js = write_model_files(Path(args.out), args.height)
-    print(f"wrote {xml} and {js} for a {args.height:.2f} m body")
+    xml, js = write_model_files(Path(args.out), args.height, arms_meet=not args.actor_arms_torso_only)
+    print(f"wrote {xml} and {js} for a {args.height:.2f} m body"
+          + (" (the actor's arms touching the reactor's torso, head and legs only)" if args.actor_arms_torso_only else ""))
 
 
 def cmd_export_text(args: argparse.Namespace) -> None:
@@ -499,6 +500,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("body", help="generate humanoid.xml + skeleton.json for a body height")
     b.add_argument("--height", type=float, default=1.70)
     b.add_argument("--out", default=str(MODELS_DIR))
+    b.add_argument("--actor-arms-torso-only", action="store_true",
+                   help="a physics variant: the actor's arms and the reactor's pass through each other")
     b.set_defaults(func=cmd_body)
     ps = sub.add_parser("policy-smoke", help="tracking policy: env benchmark + a short PPO run (standing with root assist)")
     ps.add_argument("--models", default=str(MODELS_DIR), help="folder with humanoid.xml and skeleton.json")

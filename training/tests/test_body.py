@@ -56,6 +56,27 @@ def test_model_structure():
     assert d.ncon == 0 or all(abs(c.dist) < 1e-3 for c in d.contact[: d.ncon])
 
 
+@pytest.mark.parametrize("arms_meet", [True, False])
+def test_who_collides_with_whom(arms_meet):
+    m = mujoco.MjModel.from_xml_string(build_mjcf(arms_meet=arms_meet))
+
+    def collide(a: str, b: str) -> bool:
+        i, j = m.geom(a).id, m.geom(b).id
+        return bool(m.geom_contype[i] & m.geom_conaffinity[j] or m.geom_contype[j] & m.geom_conaffinity[i])
+
+    reactor = [m.geom(i).name for i in range(m.ngeom) if m.geom(i).name not in ("", "floor")
+               and not m.geom(i).name.startswith("actor_")]
+    assert len(reactor) == 24
+    assert all(collide("floor", g) for g in reactor)
+    assert not any(collide("floor", "actor_" + g) for g in reactor)
+    assert not any(collide(a, b) or collide("actor_" + a, "actor_" + b) for a in reactor for b in reactor)
+    arm = ("collar", "shoulder", "elbow", "wrist", "hand")
+    for a in reactor:
+        for b in reactor:
+            both_arms = any(s in a for s in arm) and any(s in b for s in arm)
+            assert collide(a, "actor_" + b) == (arms_meet or not both_arms), (a, b)
+
+
 def test_axes_roundtrip():
     v = np.random.default_rng(1).normal(size=(5, 3))
     np.testing.assert_allclose(axes.from_mujoco(axes.to_mujoco(v)), v)

@@ -2,9 +2,8 @@
 
 The MJCF holds both people: the reactor as an articulated, actuated body tree,
 and the actor as kinematic (mocap) bodies with the same collision geoms, so the
-two touch for real. Collision bits: floor 1, reactor 2, actor 4; the reactor
-collides with the floor and the actor, never with itself; the actor collides
-only with the reactor.
+two touch for real. The reactor collides with the floor and the actor, never
+with itself; the actor collides only with the reactor (_collision_bits).
 """
 
 from __future__ import annotations
@@ -22,6 +21,18 @@ SKELETON_VERSION = 1
 ACTOR_PREFIX = "actor_"
 AXIS_NAMES = ("x", "y", "z")
 _YUP_AXES = np.eye(3)
+ARM_SEGMENTS = ("collar", "shoulder", "elbow", "wrist", "hand")
+
+
+def _collision_bits(body: str, person: str, arms_meet: bool) -> tuple[int, int]:
+    """(contype, conaffinity) of a body's geoms: MuJoCo collides two geoms when one's contype shares a bit with the
+    other's conaffinity. Bits: floor 1, reactor 2, actor 4; with arms_meet False, the arms get their own (reactor 8,
+    actor 16) so that the mocap actor's arm, infinitely strong, cannot close on the reactor's and tow it
+    (docs/policy/README.md, sessions 37-38), while each still pushes on the other's torso, head and legs."""
+    arm = not arms_meet and body.split("_", 1)[-1] in ARM_SEGMENTS
+    if person == "reactor":
+        return (8, 1) if arm else (2, 1 | 4)
+    return (16, 2) if arm else (4, 2 if arms_meet else 2 | 8)
 
 
 def _f(v) -> str:
@@ -80,7 +91,7 @@ def _body_offset(body: str, height: float) -> np.ndarray:
     return skel.offsets[skel.index(body)]
 
 
-def build_mjcf(height: float = A.DEFAULT_HEIGHT) -> str:
+def build_mjcf(height: float = A.DEFAULT_HEIGHT, arms_meet: bool = True) -> str:
     skel = make_skeleton(height)
     children = _body_children()
     reactor_rgba, actor_rgba = "0.85 0.45 0.2 1", "0.25 0.55 0.85 1"
@@ -101,7 +112,7 @@ def build_mjcf(height: float = A.DEFAULT_HEIGHT) -> str:
                     f'range="{_f(lim[a])}" damping="{kd:.6g}"/>'
                 )
         for spec in geom_specs(name, height):
-            lines.append(ind + "  " + _geom_xml(spec, spec["name"], 2, 5, reactor_rgba))
+            lines.append(ind + "  " + _geom_xml(spec, spec["name"], *_collision_bits(name, "reactor", arms_meet), reactor_rgba))
         if name in A.KEY_JOINTS["interaction_field"] or name in A.HANDS:
             lines.append(f'{ind}  <site name="{name}_site" size="0.01"/>')
         for c in children[name]:
@@ -119,7 +130,8 @@ def build_mjcf(height: float = A.DEFAULT_HEIGHT) -> str:
             f'    <body name="{ACTOR_PREFIX}{name}" mocap="true" pos="{_f(axes.to_mujoco(p))}" quat="0 0 0 1">'
         )
         for spec in geom_specs(name, height):
-            actor_lines.append("      " + _geom_xml(spec, ACTOR_PREFIX + spec["name"], 4, 2, actor_rgba))
+            actor_lines.append("      " + _geom_xml(spec, ACTOR_PREFIX + spec["name"],
+                                               *_collision_bits(name, "actor", arms_meet), actor_rgba))
         actor_lines.append("    </body>")
 
     actuators = []
@@ -188,11 +200,11 @@ def build_skeleton_json(height: float = A.DEFAULT_HEIGHT) -> dict:
     }
 
 
-def write_model_files(out_dir: Path, height: float = A.DEFAULT_HEIGHT) -> tuple[Path, Path]:
+def write_model_files(out_dir: Path, height: float = A.DEFAULT_HEIGHT, arms_meet: bool = True) -> tuple[Path, Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     xml_path, json_path = out_dir / "humanoid.xml", out_dir / "skeleton.json"
-    xml_path.write_text(build_mjcf(height))
+    xml_path.write_text(build_mjcf(height, arms_meet))
     json_path.write_text(json.dumps(build_skeleton_json(height), indent=1) + "\n")
     return xml_path, json_path
 
