@@ -8,7 +8,7 @@ import pytest
 
 from humanx import axes
 from humanx.body import JOINT_NAMES, forward_kinematics, make_skeleton
-from humanx.body.model_files import build_mjcf, build_skeleton_json
+from humanx.body.model_files import ARM_SEGMENTS, build_mjcf, build_skeleton_json
 from humanx.cli import MODELS_DIR
 
 
@@ -70,10 +70,9 @@ def test_who_collides_with_whom(arms_meet):
     assert all(collide("floor", g) for g in reactor)
     assert not any(collide("floor", "actor_" + g) for g in reactor)
     assert not any(collide(a, b) or collide("actor_" + a, "actor_" + b) for a in reactor for b in reactor)
-    arm = ("collar", "shoulder", "elbow", "wrist", "hand")
     for a in reactor:
         for b in reactor:
-            both_arms = any(s in a for s in arm) and any(s in b for s in arm)
+            both_arms = any(s in a for s in ARM_SEGMENTS) and any(s in b for s in ARM_SEGMENTS)
             assert collide(a, "actor_" + b) == (arms_meet or not both_arms), (a, b)
 
 
