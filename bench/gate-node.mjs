@@ -8,9 +8,11 @@
 // from the next by ±2–3 stand-ups for timing reasons no one controls, this runs a minute in ~10 s, and a change is
 // compared over the same seeds.
 //   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 1] [--seed 0] [--policy DIR]
-//                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--trace FILE.json] [--xml FILE]
+//                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--free-bones] [--trace FILE.json]
+//                            [--xml FILE]
 // --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --deadband: the
-// planner client's historyDeadband (src/planner/history.ts) instead of its default; --trace: per
+// planner client's historyDeadband (src/planner/history.ts) instead of its default; --free-bones: the history's plan
+// frames keep the plan's own bone lengths (historyBoneLengths off, as before session 39); --trace: per
 // control step the pelvis, head, ankles and toes of the body, the actor and the followed plan, and which of the
 // reactor's geoms touch which of the actor's, how deep, into FILE-<seed>.json;
 // --xml: another humanoid.xml for the simulation (a physics variant; the planner's skeleton stays the shipped one).
@@ -127,7 +129,10 @@ async function run(i) {
   const client = new core.PlannerClient({
     model: new ArrayBuffer(0), modelFile: plannerFile, sidecar, skeleton: skel, physics, standby: false,
     createWorker: () => worker,
-    settings: { planTimeoutMs: 1e9, silenceTimeoutMs: 1e9, enabled: !args.includes('--no-planner'), ...(DEADBAND !== null ? { historyDeadband: DEADBAND } : {}) },
+    settings: {
+      planTimeoutMs: 1e9, silenceTimeoutMs: 1e9, enabled: !args.includes('--no-planner'), historyBoneLengths: !args.includes('--free-bones'),
+      ...(DEADBAND !== null ? { historyDeadband: DEADBAND } : {}),
+    },
   });
   const h = {
     walkTo: (x, z) => puppet.walkTo(x, z),

@@ -17,7 +17,7 @@
 import type { PhysicsState } from '../core/protocol';
 import type { Skeleton } from '../core/skeleton';
 import { blendPlans, type TimedReference } from './blend';
-import { alignHistory, trustPlan } from './history';
+import { alignHistory, keepBoneLengths, trustPlan } from './history';
 import type { Backend, FromPlanner, ToPlanner } from './protocol';
 import { parseSidecarText, type PlannerSidecar, SidecarError } from './sidecar';
 import { FileError, fetchOrFail } from '../core/errors';
@@ -83,6 +83,8 @@ export interface PlannerSettings {
   historyDeadband: number;
   /** the plan-built history frames all moved by the latest frame's shift, so that the body's drift off a plan is not read as motion (history.ts alignHistory) */
   historyOneShift: boolean;
+  /** the plan-built history frames with the skeleton's bone lengths (history.ts keepBoneLengths), so that the plans' bones do not grow from plan to plan */
+  historyBoneLengths: boolean;
 }
 
 /** One plan as the reactor follows it. */
@@ -185,7 +187,7 @@ export class PlannerClient {
 
   constructor(private readonly opts: PlannerClientOptions) {
     const sc = (this.sidecar = opts.sidecar), skel = opts.skeleton;
-    this.settings = { stride: sc.strideDefault, fade: 5, planTimeoutMs: 3000, silenceTimeoutMs: 600, enabled: true, historyDeadband: 0.1, historyOneShift: true, ...opts.settings };
+    this.settings = { stride: sc.strideDefault, fade: 5, planTimeoutMs: 3000, silenceTimeoutMs: 600, enabled: true, historyDeadband: 0.1, historyOneShift: true, historyBoneLengths: true, ...opts.settings };
     this.steps = sc.steps;
     this.stride = this.settings.stride;
     this.frame = 2 * skel.nJoints * 3;
@@ -312,7 +314,10 @@ export class PlannerClient {
     if (planned) {
       this.simWeight = trustPlan(frame.subarray(r, r + J3), planned, this.settings.historyDeadband);
       // (deadband 0: the frame is the body itself, and stays so)
-      if (this.settings.historyDeadband > 0) [sx, sz] = [frame[r] - planned[0], frame[r + 2] - planned[2]];
+      if (this.settings.historyDeadband > 0) {
+        [sx, sz] = [frame[r] - planned[0], frame[r + 2] - planned[2]];
+        if (this.settings.historyBoneLengths) keepBoneLengths(frame.subarray(r, r + J3), this.opts.skeleton.parents, this.opts.skeleton.offsets);
+      }
     } else this.simWeight = 1;
     n = Math.min(n, H);
     this.history.copyWithin(0, n * f);

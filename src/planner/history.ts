@@ -13,7 +13,8 @@
  * offset of the simulated pelvis from the planned one; α rises from 0 to 1 as that offset grows from
  * `deadband` to 2·`deadband` (tracking error is ignored, a displacement is seen in full). deadband 0
  * is the paper's literal loop: the simulated body, posture and all. When a plan is asked for, every
- * plan-built frame is moved once more, to the latest frame's translation (alignHistory below).
+ * plan-built frame is moved once more, to the latest frame's translation (alignHistory below), and keeps the
+ * skeleton's bone lengths (keepBoneLengths below).
  */
 
 /**
@@ -52,5 +53,27 @@ export function alignHistory(history: Float32Array, shifts: Float32Array, frameS
       history[at + 3 * j] += dx;
       history[at + 3 * j + 2] += dz;
     }
+  }
+}
+
+/**
+ * In place: a reactor frame (J × 3, parents before children) with each bone set to its skeleton length along its
+ * own direction, each joint carried by its parent's correction.
+ *
+ * The planner writes joint positions, not angles, so nothing holds its bones to a length, and fed its own posture
+ * its legs grow: with the actor idle, in every seed of the Node gate, the plan's pelvis-to-right-ankle distance went
+ * from 0.895 m to 0.94 m between 18 and 27 s, the pelvis rose with it and the other foot left the floor, and the body
+ * told to stand on one leg fell (docs/policy/README.md, session 39). Only the history is mended: the plan itself is
+ * what the IK (ik.ts) reads, and it takes the bones' directions alone.
+ */
+export function keepBoneLengths(frame: Float32Array | Float64Array, parents: Int32Array, offsets: Float64Array): void {
+  const J = parents.length, orig = Float64Array.from(frame.subarray(0, 3 * J));
+  for (let j = 1; j < J; j++) {
+    const p = parents[j], len = Math.hypot(offsets[3 * j], offsets[3 * j + 1], offsets[3 * j + 2]);
+    const dx = orig[3 * j] - orig[3 * p], dy = orig[3 * j + 1] - orig[3 * p + 1], dz = orig[3 * j + 2] - orig[3 * p + 2];
+    const d = Math.hypot(dx, dy, dz), k = d > 1e-9 ? len / d : 1; // (a bone of no length has no direction: carried only)
+    frame[3 * j] = frame[3 * p] + k * dx;
+    frame[3 * j + 1] = frame[3 * p + 1] + k * dy;
+    frame[3 * j + 2] = frame[3 * p + 2] + k * dz;
   }
 }

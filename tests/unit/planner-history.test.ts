@@ -3,7 +3,7 @@ import { describe, expect, it } from 'vitest';
 import { createState, layoutForSkeleton, referenceFrameSize } from '../../src/core/protocol';
 import { parseSkeletonText } from '../../src/core/skeleton';
 import { PlannerClient, type PlannerSettings, type WorkerLike } from '../../src/planner/client';
-import { alignHistory, trustPlan } from '../../src/planner/history';
+import { alignHistory, keepBoneLengths, trustPlan } from '../../src/planner/history';
 import type { FromPlanner, ToPlanner } from '../../src/planner/protocol';
 import { parseSidecarText } from '../../src/planner/sidecar';
 
@@ -226,5 +226,73 @@ describe('a reset published within a control step already taken in', () => {
     const reactorFrames = Array.from({ length: sc.history }, (_, i) => Array.from(asked[1].history.subarray(i * f + at, i * f + at + J3)));
     expect(reactorFrames.flat().every((v) => v === 0)).toBe(true);
     c.dispose();
+  });
+});
+
+const boneLength = (f: ArrayLike<number>, j: number) => {
+  const p = skel.parents[j];
+  return Math.hypot(f[3 * j] - f[3 * p], f[3 * j + 1] - f[3 * p + 1], f[3 * j + 2] - f[3 * p + 2]);
+};
+const RIGHT_ANKLE = skel.jointNames.indexOf('right_ankle'), RIGHT_FOOT = skel.jointNames.indexOf('right_foot');
+/** the rest pose with the right shin `by` m longer, the foot carried along (the plans' legs grow so) */
+const longShin = (by: number) => {
+  const f = Float64Array.from(skel.rest), k = skel.parents[RIGHT_ANKLE];
+  const dir = [0, 1, 2].map((a) => skel.rest[3 * RIGHT_ANKLE + a] - skel.rest[3 * k + a]), n = Math.hypot(...dir);
+  for (const j of [RIGHT_ANKLE, RIGHT_FOOT]) for (let a = 0; a < 3; a++) f[3 * j + a] += (by * dir[a]) / n;
+  return f;
+};
+
+describe('keepBoneLengths: a plan frame with the skeleton\'s bones', () => {
+  it('a shin 5 cm long is made the skeleton\'s again along its own direction, and the foot comes up with the ankle', () => {
+    const f = longShin(0.05), before = f.slice();
+    keepBoneLengths(f, skel.parents, skel.offsets);
+    for (let j = 1; j < skel.nJoints; j++) expect(boneLength(f, j)).toBeCloseTo(boneLength(skel.rest, j), 9);
+    for (let i = 0; i < 3 * skel.nJoints; i++) expect(f[i]).toBeCloseTo(skel.rest[i], 9);
+    expect(before[3 * RIGHT_FOOT + 1]).toBeLessThan(skel.rest[3 * RIGHT_FOOT + 1] - 0.04);
+  });
+
+  it('a bent pose keeps its directions: only lengths change', () => {
+    const f = Float64Array.from(skel.rest, (v, i) => v * (1.03 + 0.01 * Math.sin(i))), before = f.slice();
+    keepBoneLengths(f, skel.parents, skel.offsets);
+    for (let j = 1; j < skel.nJoints; j++) {
+      const p = skel.parents[j], len = boneLength(f, j), was = boneLength(before, j);
+      expect(len).toBeCloseTo(Math.hypot(skel.offsets[3 * j], skel.offsets[3 * j + 1], skel.offsets[3 * j + 2]), 9);
+      for (let a = 0; a < 3; a++) expect((f[3 * j + a] - f[3 * p + a]) / len).toBeCloseTo((before[3 * j + a] - before[3 * p + a]) / was, 9);
+    }
+    expect([...f.subarray(0, 3)]).toEqual([...before.subarray(0, 3)]);
+  });
+});
+
+// Plans whose right shin is 5 cm long (the planner's legs grew so in the idle gate): the history the planner is told is
+// its own posture with the skeleton's bones, unless historyBoneLengths is off.
+describe('the history of plans with a long shin', () => {
+  const shinInHistory = async (historyBoneLengths: boolean) => {
+    const asked: { id: number; history: Float32Array }[] = [];
+    const { worker, deliver } = scriptedWorker((msg) => asked.push({ id: msg.id, history: msg.history }));
+    const { state, c, step } = plannerLoop(worker, () => {}, { historyBoneLengths });
+    state.reactorJoints.set(skel.rest);
+    const long = longShin(0.05);
+    const answer = (id: number) => {
+      const a = planAnswer(id);
+      for (let f = 0; f < sc.future; f++) a.future.set(long, (f * P + sc.people.reactor) * J3);
+      deliver(a);
+    };
+    while (asked.length < 1) await step();
+    answer(asked[0].id);
+    while (asked.length < 3) {
+      await step();
+      if (asked.length > c.plansMade) answer(asked.at(-1)!.id);
+    }
+    c.dispose();
+    const at = sc.people.reactor * J3, last = (sc.history - 1) * 2 * J3 + at;
+    return boneLength(asked[2].history.subarray(last, last + J3), RIGHT_ANKLE);
+  };
+
+  it('the skeleton\'s shin with historyBoneLengths (the default)', async () => {
+    expect(await shinInHistory(true)).toBeCloseTo(boneLength(skel.rest, RIGHT_ANKLE), 5);
+  });
+
+  it('the plan\'s long shin without it', async () => {
+    expect(await shinInHistory(false)).toBeCloseTo(boneLength(skel.rest, RIGHT_ANKLE) + 0.05, 5);
   });
 });
