@@ -7,14 +7,15 @@
 // seed (the planner's noise); runs differ only in it. Where a Chromium gate run takes a minute of wall time and differs
 // from the next by ±2–3 stand-ups for timing reasons no one controls, this runs a minute in ~10 s, and a change is
 // compared over the same seeds.
-//   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 1] [--seed 0] [--policy DIR]
+//   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 1] [--seed 0] [--policy DIR] [--planner DIR]
 //                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--free-bones] [--trace FILE.json]
 //                            [--xml FILE]
 // --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --deadband: the
 // planner client's historyDeadband (src/planner/history.ts) instead of its default; --free-bones: the history's plan
 // frames keep the plan's own bone lengths (historyBoneLengths off, as before session 39); --trace: per
-// control step the pelvis, head, ankles and toes of the body, the actor and the followed plan, and which of the
+// control step the pelvis, head, ankles, toes and hips (the heading) of the body, the actor and the followed plan, and which of the
 // reactor's geoms touch which of the actor's, how deep, into FILE-<seed>.json;
+// --planner: planner.onnx and planner.json from DIR instead of the shipped ones;
 // --xml: another humanoid.xml for the simulation (a physics variant; the planner's skeleton stays the shipped one).
 // Prints one line per run (stand-ups, when) and one JSON summary.
 import { readFileSync, writeFileSync } from 'node:fs';
@@ -50,10 +51,11 @@ const mj = await (await import('mujoco')).default();
 const file = (f) => readFileSync(resolve(ROOT, f));
 const xmlFile = opt('--xml', 'public/models/humanoid.xml'), xml = file(xmlFile).toString();
 const skel = core.parseSkeletonText(file('public/models/skeleton.json').toString(), 'public/models/skeleton.json');
-const plannerFile = 'public/models/planner.onnx', model = new Uint8Array(file(plannerFile));
-const sidecar = core.parseSidecarText(file('public/models/planner.json').toString(), 'public/models/planner.json');
+const PLANNER_DIR = opt('--planner', 'public/models');
+const plannerFile = `${PLANNER_DIR}/planner.onnx`, model = new Uint8Array(file(plannerFile));
+const sidecar = core.parseSidecarText(file(`${PLANNER_DIR}/planner.json`).toString(), `${PLANNER_DIR}/planner.json`);
 const layout = core.layoutForSkeleton(skel);
-const TRACED = ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot'], TRACED_AT = TRACED.map((n) => skel.jointNames.indexOf(n));
+const TRACED = ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot', 'left_hip', 'right_hip'], TRACED_AT = TRACED.map((n) => skel.jointNames.indexOf(n));
 const HEAD = skel.jointNames.indexOf('head'), PEOPLE = Object.keys(sidecar.people).length;
 const ANKLES = ['left_ankle', 'right_ankle'].map((n) => skel.jointNames.indexOf(n)), STAND = skel.rest[3 * ANKLES[0] + 1], ON_AIR_M = 0.015;
 
@@ -169,7 +171,7 @@ async function run(i) {
     if (t >= 0 && ANKLES.every((j) => inputs.refFuture[3 * j + 2] - STAND > ON_AIR_M)) onAir++;
     if (TRACE && t >= 0) {
       const plan = plannedAt(sim.simTime);
-      // pelvis, head, ankles and toes of the body, the actor and the followed plan
+      // pelvis, head, ankles, toes and hips of the body, the actor and the followed plan
       trace.push({ t: r(t, 3), reset: !!reset, plan: client.plan?.id ?? null, body: jointsAt(state.reactorJoints, TRACED_AT), actor: jointsAt(state.actorJoints, TRACED_AT),
         planned: plan ? jointsAt(plan, TRACED_AT) : null, contacts: state.contactsReactorActor, touching: sim.reactorActorContacts(),
         // MuJoCo frame (Z-up): the body and its observed reference one control step ahead, as the policy sees them
@@ -200,7 +202,7 @@ await policy.release();
 const mean = all.reduce((a, b) => a + b, 0) / all.length;
 const sd = Math.sqrt(all.reduce((a, b) => a + (b - mean) ** 2, 0) / Math.max(1, all.length - 1));
 console.log(JSON.stringify({
-  runs: RUNS, seconds: SECONDS, latency_steps: LATENCY, seed: SEED, policy: POLICY_DIR,
+  runs: RUNS, seconds: SECONDS, latency_steps: LATENCY, seed: SEED, policy: POLICY_DIR, planner: PLANNER_DIR,
   stand_ups: all, mean: r(mean, 2), sd: r(sd, 2), runs_without: all.filter((n) => n === 0).length,
   reference_on_air_steps: onAir.reduce((a, b) => a + b, 0),
   wall_s: r((performance.now() - t0) / 1000, 0),

@@ -135,13 +135,14 @@ def cmd_calm(args: argparse.Namespace) -> None:
         raise UserError(str(e)) from None
     print(f"{args.model}: no prompt, still actor {args.distance} m away, re-planned every {args.stride or planner.stride} frames, "
           f"{planner.steps} DDIM steps, {args.seeds} seeds")
-    print("   s | drift p50 | drift p90 | drift max | > 0.3 m | wrist rise p50 | wrist rise max | lowest pelvis")
+    print("   s | drift p50 | drift p90 | drift max | > 0.3 m | wrist rise p50 | wrist rise max | lowest pelvis "
+          "| turn mean (deg, + left) | turn largest")
     seconds = r["drift_m"].shape[1]
-    for i, (d, w) in enumerate(zip(r["drift_m"].T, r["wrist_m"].T)):
+    for i, (d, w, a) in enumerate(zip(r["drift_m"].T, r["wrist_m"].T, r["turn_deg"].T)):
         if (i + 1) % 5 == 0 or i + 1 == seconds:
             print(f"{i + 1:4d} | {np.median(d):9.3f} | {np.quantile(d, 0.9):9.3f} | {d.max():9.3f} | "
                   f"{int((d > 0.3).sum()):3d}/{len(d):<3d} | {np.median(w):14.3f} | {w.max():14.3f} | "
-                  f"{r['pelvis_m'][:, : i + 1].min():.3f}")
+                  f"{r['pelvis_m'][:, : i + 1].min():13.3f} | {a.mean():+23.1f} | {a[np.abs(a).argmax()]:+12.1f}")
 
 
 def cmd_answers(args: argparse.Namespace) -> None:

@@ -303,6 +303,20 @@ def test_calm_measures_the_drift_of_the_replanned_reactor():
     # the first planned frame is the start: 29 frames walked by the end of second 1, 89 by second 3
     assert np.allclose(r["drift_m"][:, 0], 0.29, atol=1e-4) and np.allclose(r["drift_m"][:, 2], 0.89, atol=1e-4)
     assert np.allclose(r["pelvis_m"], r["pelvis_m"][0, 0]) and np.allclose(r["wrist_m"], 0.0, atol=1e-6)
+    assert np.allclose(r["turn_deg"], 0.0, atol=1e-3)
+
+    class Turner(Walker):  # every plan turns the reactor 1 degree per frame to its left, about its pelvis
+        def plan(self, history, text):
+            last = history[-1].copy()
+            out = np.repeat(last[None], 40, 0)
+            for f in range(40):
+                a = np.radians(f + 1)
+                rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]], np.float32)
+                out[f, REACTOR] = (last[REACTOR] - last[REACTOR, 0]) @ rot.T + last[REACTOR, 0]
+            return out
+
+    r = calm(Turner(), seconds=2, seeds=1, stride=10)
+    assert np.allclose(r["turn_deg"][0], [29.0, 59.0], atol=0.05)  # + is to the left, unwrapped past 180 is not needed here
 
 
 def test_kind_weights_change_how_often_a_kind_is_drawn(clips, table):
@@ -346,3 +360,37 @@ def test_walking_feet_tells_a_stepping_walk_from_a_gliding_one():
     s = walking_feet(step)
     assert s["lift_m"] > 0.09 and s["slide_mps"] < 1e-6
     assert walking_feet(np.repeat(stand[None], T, 0)) is None  # standing: not a walk
+
+
+def test_mirrored_windows_swap_left_for_right_and_leave_handshakes_alone(clips, table):
+    import dataclasses
+
+    from humanx.planner.train import Windows, mirror_positions
+
+    rest = make_skeleton(1.70).rest
+    assert np.allclose(mirror_positions(rest), rest, atol=1e-9)  # the standing body is its own mirror image
+    x = clips[0].positions[:60]
+    assert np.allclose(mirror_positions(mirror_positions(x)), x)
+    m = mirror_positions(x)
+    lw, rw = JOINT_NAMES.index("left_wrist"), JOINT_NAMES.index("right_wrist")
+    assert np.allclose(m[..., lw, 0], -x[..., rw, 0]) and np.allclose(m[..., lw, 1:], x[..., rw, 1:])
+    yaw = lambda p: R.heading(torch.from_numpy(p[:, REACTOR]).float()).numpy()  # noqa: E731
+    assert np.allclose(yaw(m), -yaw(x), atol=1e-5)  # a turn to the left becomes one to the right
+
+    kinds = ["handshake" if i % 2 else "wave" for i in range(len(clips))]
+    mixed = [dataclasses.replace(c, kind=k) for c, k in zip(clips, kinds)]
+    seen = {k: [False, False] for k in ("handshake", "wave")}  # drawn as is, drawn mirrored
+    w = Windows(mixed, 60, table, mirror=0.5)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        state = rng.bit_generator.state
+        pos, _, _ = w.sample(1, rng)
+        rng2 = np.random.default_rng(0)
+        rng2.bit_generator.state = state
+        i = rng2.choice(len(w.clips), size=1, p=w.weights)[0]
+        c = w.clips[i]
+        s = rng2.integers(0, c.frames - 60 + 1)
+        seg = c.positions[s : s + 60]
+        seen[c.kind][0] |= np.allclose(pos[0].numpy(), seg, atol=1e-6)
+        seen[c.kind][1] |= np.allclose(pos[0].numpy(), mirror_positions(seg), atol=1e-6)
+    assert seen["wave"] == [True, True] and seen["handshake"] == [True, False]

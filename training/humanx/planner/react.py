@@ -111,13 +111,14 @@ def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int |
     them; the planner re-plans every `stride` frames from its own plan (the page's loop under PD tracking).
     -> per seed and whole second (seeds, seconds): "drift_m", the largest horizontal pelvis drift from the
     start so far; "wrist_m", the most either wrist has risen relative to the pelvis so far (a reactor
-    that stands in place but lifts a hand is not calm either); "pelvis_m", the pelvis height."""
+    that stands in place but lifts a hand is not calm either); "pelvis_m", the pelvis height; "turn_deg", the
+    heading's change since the start, + to the reactor's left (a reactor that turns away is not calm either)."""
     H = planner.H
     T = int(round(seconds * FPS))
     actor = np.repeat(standing_reactor(np.zeros((1, len(JOINT_NAMES), 3), np.float32), 1, 0.0), H + T, 0)
     scene = Clip(np.stack([actor, np.repeat(standing_reactor(actor, 1, distance), H + T, 0)], 1), [], "idle")
     wrists = [JOINT_NAMES.index("left_wrist"), JOINT_NAMES.index("right_wrist")]
-    drift, wrist, pelvis = [], [], []
+    drift, wrist, pelvis, turn = [], [], [], []
     for seed in range(seeds):
         planner.rng = np.random.default_rng(seed)
         x = react(planner, scene, stride=stride)[H:]
@@ -129,7 +130,9 @@ def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int |
         drift.append(d[at])
         wrist.append(w[at])
         pelvis.append(root[at, 1])
-    return {"drift_m": np.array(drift), "wrist_m": np.array(wrist), "pelvis_m": np.array(pelvis)}
+        yaw = np.unwrap(R.heading(torch.from_numpy(x)).numpy())
+        turn.append(np.degrees(yaw[at] - yaw[0]))
+    return {"drift_m": np.array(drift), "wrist_m": np.array(wrist), "pelvis_m": np.array(pelvis), "turn_deg": np.array(turn)}
 
 
 def answers(planner: Planner, clips: list[Clip], presets: list[dict], start: str = "clip") -> dict[str, np.ndarray]:

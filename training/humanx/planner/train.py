@@ -31,6 +31,7 @@ import torch
 import torch.nn.functional as Fn
 from tqdm import tqdm
 
+from ..body import JOINT_NAMES
 from ..data.clip import ACTOR, FPS, REACTOR, Clip, DataError, load_clips
 from . import representation as R
 from .diffusion import Diffusion
@@ -49,6 +50,7 @@ class TrainConfig:
     stride: int = 10  # S: frames of each window's plan kept before the next (the browser's default re-plan stride)
     init: str | None = None  # an exported planner.onnx to start from (weights and normaliser), e.g. to fine-tune
     kind_weights: dict[str, float] = field(default_factory=dict)  # clip kind -> how much more often its windows are drawn
+    mirror: float = 0.0  # probability that a drawn window is mirrored left for right (Windows; not HANDED_KINDS)
     supervised_iters: int = 2000
     mixed_iters: int = 2000
     rollout_iters: int = 1000
@@ -129,11 +131,27 @@ def load_data(path: str | Path) -> list[Clip]:
     return [c for c in clips if c.meta.get("split") != "test"]
 
 
+# Kinds whose side is social convention: a handshake is right hand to right hand, so it is never mirrored.
+HANDED_KINDS = frozenset({"handshake"})
+# joint i of a mirrored pose is joint MIRROR[i] of the pose, its x negated (left_* <-> right_*)
+MIRROR = np.array([JOINT_NAMES.index(n.replace("left_", "@").replace("right_", "left_").replace("@", "right_")) for n in JOINT_NAMES])
+
+
+def mirror_positions(pos: np.ndarray) -> np.ndarray:
+    """(..., 22, 3) world positions -> the same motion mirrored in the x = 0 plane, left and right swapped."""
+    out = pos[..., MIRROR, :].copy()
+    out[..., 0] *= -1
+    return out
+
+
 class Windows:
     """Samples segments of `length` consecutive frames (H history + the windows' futures), one prompt each;
-    `kind_weights` draws the windows of some clip kinds more (or less) often than their share of frames."""
+    `kind_weights` draws the windows of some clip kinds more (or less) often than their share of frames; `mirror`:
+    the probability that a segment (both people) is mirrored left for right, so that the planner learns no side
+    (the shipped one, unmirrored, turned its idle reactor to its left by 27-72 degrees in 30 s of its own plans)."""
 
-    def __init__(self, clips: list[Clip], length: int, text_table: dict[str, np.ndarray], kind_weights: dict | None = None):
+    def __init__(self, clips: list[Clip], length: int, text_table: dict[str, np.ndarray], kind_weights: dict | None = None,
+                 mirror: float = 0.0):
         kind_weights = kind_weights or {}
         unknown = set(kind_weights) - {c.kind for c in clips}
         if unknown:
@@ -141,7 +159,7 @@ class Windows:
         self.clips = [c for c in clips if c.frames >= length]
         if not self.clips:
             raise DataError(f"no clip is at least {length} frames ({length / FPS:.1f} s) long")
-        self.length, self.text_table = length, text_table
+        self.length, self.text_table, self.mirror = length, text_table, mirror
         w = np.array([(c.frames - length + 1) * kind_weights.get(c.kind, 1.0) for c in self.clips], np.float64)
         self.weights = w / w.sum()
 
@@ -152,7 +170,8 @@ class Windows:
         for i in idx:
             c = self.clips[i]
             s = rng.integers(0, c.frames - self.length + 1)
-            pos.append(c.positions[s : s + self.length])
+            seg = c.positions[s : s + self.length]
+            pos.append(mirror_positions(seg) if self.mirror and c.kind not in HANDED_KINDS and rng.random() < self.mirror else seg)
             if c.texts:
                 text.append(self.text_table[c.texts[rng.integers(len(c.texts))]])
                 mask.append(1.0)
@@ -265,7 +284,7 @@ class Trainer:
         H, F = cfg.model.history, cfg.model.future
         if not 1 <= cfg.stride <= F:
             raise DataError(f"stride {cfg.stride} must be in 1..{F} (the planned frames)")
-        self.train_windows = Windows(train, H + (cfg.windows - 1) * cfg.stride + F, table, cfg.kind_weights)
+        self.train_windows = Windows(train, H + (cfg.windows - 1) * cfg.stride + F, table, cfg.kind_weights, cfg.mirror)
         self.val_windows = Windows(val, H + F, table)
         self.diffusion = Diffusion(cfg.diffusion_steps)
         self.model = Denoiser(cfg.model)
