@@ -130,10 +130,11 @@ def cmd_calm(args: argparse.Namespace) -> None:
         planner = Planner(Path(args.model))
         if args.steps is not None:
             planner.steps = args.steps
-        r = calm(planner, args.seconds, args.seeds, args.stride, args.distance)
+        r = calm(planner, args.seconds, args.seeds, args.stride, args.distance, args.turned)
     except DataError as e:
         raise UserError(str(e)) from None
-    print(f"{args.model}: no prompt, still actor {args.distance} m away, re-planned every {args.stride or planner.stride} frames, "
+    turned = f", reactor started turned {args.turned:+g} deg" if args.turned else ""
+    print(f"{args.model}: no prompt, still actor {args.distance} m away{turned}, re-planned every {args.stride or planner.stride} frames, "
           f"{planner.steps} DDIM steps, {args.seeds} seeds")
     print("   s | drift p50 | drift p90 | drift max | > 0.3 m | wrist rise p50 | wrist rise max | lowest pelvis "
           "| turn mean (deg, + left) | turn largest")
@@ -702,6 +703,8 @@ def _add_planner_parsers(sub) -> None:
     c.add_argument("--stride", type=int, help="re-plan every S frames (default: the sidecar's, the page's)")
     c.add_argument("--steps", type=int, help="DDIM steps (default: the sidecar's)")
     c.add_argument("--distance", type=float, default=1.5, help="metres between the two (the page's start)")
+    c.add_argument("--turned", type=float, default=0.0,
+                   help="start the reactor turned this many degrees to its left: does it face the actor again (turn -> -turned)?")
     c.set_defaults(func=cmd_calm)
     an = sub.add_parser("answers", help="the page's prompted quality tests offline: wave back / shake my hand on the test clips")
     an.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"), help="planner.onnx (prompts.json beside it)")

@@ -319,6 +319,17 @@ def test_calm_measures_the_drift_of_the_replanned_reactor():
     assert np.allclose(r["turn_deg"][0], [29.0, 59.0], atol=0.05)  # + is to the left, unwrapped past 180 is not needed here
 
 
+def test_calm_scene_turns_the_reactor_to_its_left_about_its_pelvis():
+    from humanx.planner.react import calm_scene
+
+    facing, turned = calm_scene(3).positions, calm_scene(3, turned=20.0).positions
+    assert np.allclose(facing[:, ACTOR], turned[:, ACTOR]) and np.allclose(facing[:, REACTOR, 0], turned[:, REACTOR, 0])
+    to_actor = facing[0, ACTOR, 0] - facing[0, REACTOR, 0]
+    yaw = lambda pos: float(np.degrees(R.heading(torch.from_numpy(pos))))
+    assert abs(yaw(facing[0, REACTOR]) - np.degrees(np.arctan2(to_actor[0], to_actor[2]))) < 1e-3
+    assert abs(yaw(turned[0, REACTOR]) - yaw(facing[0, REACTOR]) - 20.0) < 1e-3  # + is the reactor's left, as turn_deg
+
+
 def test_kind_weights_change_how_often_a_kind_is_drawn(clips, table):
     import dataclasses
 
@@ -394,3 +405,21 @@ def test_mirrored_windows_swap_left_for_right_and_leave_handshakes_alone(clips, 
         seen[c.kind][0] |= np.allclose(pos[0].numpy(), seg, atol=1e-6)
         seen[c.kind][1] |= np.allclose(pos[0].numpy(), mirror_positions(seg), atol=1e-6)
     assert seen["wave"] == [True, True] and seen["handshake"] == [True, False]
+
+
+def test_turned_to_face_turns_the_history_off_and_the_future_to_the_actor():
+    from humanx.planner.react import calm_scene
+    from humanx.planner.train import turned_to_face
+
+    yaw = lambda p: float(np.degrees(R.heading(torch.from_numpy(p))))  # noqa: E731
+    seg = calm_scene(120, turned=-25.0).positions  # a reactor standing 25 degrees to the right of its partner
+    out = turned_to_face(seg, 20, 10.0)
+    assert np.allclose(out[:, ACTOR], seg[:, ACTOR]) and np.allclose(out[:, REACTOR, 0], seg[:, REACTOR, 0])
+    assert all(abs(yaw(out[t, REACTOR]) - (-25.0 + 10.0)) < 1e-3 for t in range(20))  # the history: 10 more to the left
+    to_actor = seg[19, ACTOR, 0] - seg[19, REACTOR, 0]
+    face = np.degrees(np.arctan2(to_actor[0], to_actor[2]))
+    assert abs(yaw(out[-1, REACTOR]) - face) < 1e-3  # and at the end it faces the actor
+    turn = [yaw(out[t, REACTOR]) for t in range(19, 120)]
+    assert np.all(np.diff(turn) >= -1e-6) and turn[1] - turn[0] < turn[7] - turn[6]  # one way, easing in
+    bones = lambda p: np.linalg.norm(p[:, REACTOR, 1:] - p[:, REACTOR, :1], axis=-1)  # noqa: E731
+    assert np.allclose(bones(out), bones(seg), atol=1e-5)  # rotated, not bent

@@ -69,7 +69,8 @@ def test_generate_train_export_react(tmp_path, data, capsys):
     capsys.readouterr()
     assert main(["calm", "--model", str(models / "planner.onnx"), "--seconds", "5", "--seeds", "2"]) == 0
     table = capsys.readouterr().out.splitlines()
-    assert table[-1].split("|")[0].strip() == "5" and len(table[-1].split("|")) == 8
+    header, last = table[1].split("|"), table[-1].split("|")
+    assert last[0].strip() == "5" and len(last) == len(header) == 10 and "turn mean" in header[8]
 
     # the prompted quality tests offline, with preset embeddings from the prompts.json beside the model
     v = np.random.default_rng(0).standard_normal((2, 384))

@@ -106,17 +106,29 @@ def react(planner: Planner, clip: Clip, prompt: str | None = None, stride: int |
     return np.stack(out).astype(np.float32)
 
 
-def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int | None = None, distance: float = 1.5) -> dict:
+def calm_scene(frames: int, distance: float = 1.5, turned: float = 0.0) -> Clip:
+    """The calm case's `frames` frames: a still actor at the origin and the reactor standing `distance` m in
+    front of them, facing them, then turned `turned` degrees to its left about its pelvis."""
+    actor = np.repeat(standing_reactor(np.zeros((1, len(JOINT_NAMES), 3), np.float32), 1, 0.0), frames, 0)
+    body = standing_reactor(actor, 1, distance)[0]
+    a = np.radians(turned)
+    rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]], np.float32)  # + turns +Z toward +X, the left
+    body = (body - body[0]) @ rot.T + body[0]
+    return Clip(np.stack([actor, np.repeat(body[None], frames, 0)], 1), [], "idle")
+
+
+def calm(planner: Planner, seconds: float = 30.0, seeds: int = 20, stride: int | None = None, distance: float = 1.5,
+         turned: float = 0.0) -> dict:
     """The page's calm case offline: no prompt, a still actor `distance` m away, the reactor standing facing
     them; the planner re-plans every `stride` frames from its own plan (the page's loop under PD tracking).
     -> per seed and whole second (seeds, seconds): "drift_m", the largest horizontal pelvis drift from the
     start so far; "wrist_m", the most either wrist has risen relative to the pelvis so far (a reactor
     that stands in place but lifts a hand is not calm either); "pelvis_m", the pelvis height; "turn_deg", the
-    heading's change since the start, + to the reactor's left (a reactor that turns away is not calm either)."""
+    heading's change since the start, + to the reactor's left (a reactor that turns away is not calm either;
+    one started `turned` degrees off that faces the actor again ends at -turned)."""
     H = planner.H
     T = int(round(seconds * FPS))
-    actor = np.repeat(standing_reactor(np.zeros((1, len(JOINT_NAMES), 3), np.float32), 1, 0.0), H + T, 0)
-    scene = Clip(np.stack([actor, np.repeat(standing_reactor(actor, 1, distance), H + T, 0)], 1), [], "idle")
+    scene = calm_scene(H + T, distance, turned)
     wrists = [JOINT_NAMES.index("left_wrist"), JOINT_NAMES.index("right_wrist")]
     drift, wrist, pelvis, turn = [], [], [], []
     for seed in range(seeds):

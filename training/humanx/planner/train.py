@@ -51,6 +51,7 @@ class TrainConfig:
     init: str | None = None  # an exported planner.onnx to start from (weights and normaliser), e.g. to fine-tune
     kind_weights: dict[str, float] = field(default_factory=dict)  # clip kind -> how much more often its windows are drawn
     mirror: float = 0.0  # probability that a drawn window is mirrored left for right (Windows; not HANDED_KINDS)
+    face_actor: float = 0.0  # probability that a FACING_KINDS window's reactor turns to face the actor (turned_to_face)
     supervised_iters: int = 2000
     mixed_iters: int = 2000
     rollout_iters: int = 1000
@@ -144,14 +145,44 @@ def mirror_positions(pos: np.ndarray) -> np.ndarray:
     return out
 
 
+# Kinds whose reactor stands and attends to the actor. Their clips keep the reactor's start heading, up to 27 degrees
+# off the actor (generator 1.1, 90th percentile), so nothing in the data turns a reactor back to its partner, and
+# re-planned on its own plans the reactor's heading wandered off without return (docs/planner/README.md).
+FACING_KINDS = frozenset({"idle", "talk"})
+FACE_OFF_DEG = 30.0  # the history is turned up to this far off the clip's own heading, either side
+FACE_TURN_DEG_S = 45.0  # and the reactor turns to face the actor at this rate (not faster than in half a second)
+
+
+def turned_to_face(seg: np.ndarray, history: int, off_deg: float) -> np.ndarray:
+    """(L, 2, 22, 3) world positions -> the reactor turned about its own pelvis `off_deg` (+ left) away from its
+    heading through the first `history` frames, then turning (smoothstep) until it faces the actor's pelvis at
+    the last history frame, and facing it from then on. The pelvis path and the actor are the segment's own."""
+    hist = torch.from_numpy(seg[history - 1])
+    to_actor = (hist[ACTOR, 0] - hist[REACTOR, 0]).numpy()
+    face = float(np.arctan2(to_actor[0], to_actor[2]))
+    own = float(R.heading(hist[REACTOR]))
+    start = np.radians(off_deg)
+    end = float(np.angle(np.exp(1j * (face - own))))  # the rotation that makes the reactor face the actor
+    turn_frames = max(FPS / 2, abs(np.degrees(end - start)) / FACE_TURN_DEG_S * FPS)
+    u = np.clip((np.arange(len(seg)) - (history - 1)) / turn_frames, 0.0, 1.0)
+    angle = start + (end - start) * (3 * u**2 - 2 * u**3)
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    out = seg.copy()
+    rel = seg[:, REACTOR] - seg[:, REACTOR, :1]
+    out[:, REACTOR, :, 0] = seg[:, REACTOR, :1, 0] + c * rel[..., 0] + s * rel[..., 2]
+    out[:, REACTOR, :, 2] = seg[:, REACTOR, :1, 2] - s * rel[..., 0] + c * rel[..., 2]
+    return out
+
+
 class Windows:
     """Samples segments of `length` consecutive frames (H history + the windows' futures), one prompt each;
     `kind_weights` draws the windows of some clip kinds more (or less) often than their share of frames; `mirror`:
-    the probability that a segment (both people) is mirrored left for right, so that the planner learns no side
-    (the shipped one, unmirrored, turned its idle reactor to its left by 27-72 degrees in 30 s of its own plans)."""
+    the probability that a segment (both people) is mirrored left for right (a planner trained with 0.5 still turns
+    its idle reactor one way on its own plans, as the unmirrored shipped one does: docs/planner/README.md);
+    `face_actor`: the probability that a FACING_KINDS segment is `turned_to_face` after its first `history` frames."""
 
     def __init__(self, clips: list[Clip], length: int, text_table: dict[str, np.ndarray], kind_weights: dict | None = None,
-                 mirror: float = 0.0):
+                 mirror: float = 0.0, face_actor: float = 0.0, history: int = 0):
         kind_weights = kind_weights or {}
         unknown = set(kind_weights) - {c.kind for c in clips}
         if unknown:
@@ -160,6 +191,9 @@ class Windows:
         if not self.clips:
             raise DataError(f"no clip is at least {length} frames ({length / FPS:.1f} s) long")
         self.length, self.text_table, self.mirror = length, text_table, mirror
+        if face_actor and not 0 < history < length:
+            raise DataError(f"face_actor needs the history length (0 < history < {length}), not {history}")
+        self.face_actor, self.history = face_actor, history
         w = np.array([(c.frames - length + 1) * kind_weights.get(c.kind, 1.0) for c in self.clips], np.float64)
         self.weights = w / w.sum()
 
@@ -171,7 +205,11 @@ class Windows:
             c = self.clips[i]
             s = rng.integers(0, c.frames - self.length + 1)
             seg = c.positions[s : s + self.length]
-            pos.append(mirror_positions(seg) if self.mirror and c.kind not in HANDED_KINDS and rng.random() < self.mirror else seg)
+            if self.mirror and c.kind not in HANDED_KINDS and rng.random() < self.mirror:
+                seg = mirror_positions(seg)
+            if self.face_actor and c.kind in FACING_KINDS and rng.random() < self.face_actor:
+                seg = turned_to_face(seg, self.history, rng.uniform(-FACE_OFF_DEG, FACE_OFF_DEG))
+            pos.append(seg)
             if c.texts:
                 text.append(self.text_table[c.texts[rng.integers(len(c.texts))]])
                 mask.append(1.0)
@@ -284,7 +322,8 @@ class Trainer:
         H, F = cfg.model.history, cfg.model.future
         if not 1 <= cfg.stride <= F:
             raise DataError(f"stride {cfg.stride} must be in 1..{F} (the planned frames)")
-        self.train_windows = Windows(train, H + (cfg.windows - 1) * cfg.stride + F, table, cfg.kind_weights, cfg.mirror)
+        self.train_windows = Windows(train, H + (cfg.windows - 1) * cfg.stride + F, table, cfg.kind_weights, cfg.mirror,
+                                     cfg.face_actor, H)
         self.val_windows = Windows(val, H + F, table)
         self.diffusion = Diffusion(cfg.diffusion_steps)
         self.model = Denoiser(cfg.model)
