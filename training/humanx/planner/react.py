@@ -65,9 +65,7 @@ def standing_reactor(actor: np.ndarray, frames: int, distance: float = 1.0) -> n
     a = torch.from_numpy(actor[0]).float()
     yaw = float(R.heading(a))
     fwd = np.array([np.sin(yaw), 0.0, np.cos(yaw)])
-    c, s = np.cos(yaw + np.pi), np.sin(yaw + np.pi)
-    rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-    body = (stand - stand[0]) @ rot.T
+    body = R.rotate_y(torch.from_numpy(stand - stand[0]), torch.tensor(yaw + np.pi, dtype=torch.float64)).numpy()
     pelvis = np.array([actor[0, 0, 0], stand[0, 1], actor[0, 0, 2]]) + distance * fwd
     return np.repeat((body + pelvis)[None], frames, 0).astype(np.float32)
 
@@ -111,9 +109,7 @@ def calm_scene(frames: int, distance: float = 1.5, turned: float = 0.0) -> Clip:
     front of them, facing them, then turned `turned` degrees to its left about its pelvis."""
     actor = np.repeat(standing_reactor(np.zeros((1, len(JOINT_NAMES), 3), np.float32), 1, 0.0), frames, 0)
     body = standing_reactor(actor, 1, distance)[0]
-    a = np.radians(turned)
-    rot = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]], np.float32)  # + turns +Z toward +X, the left
-    body = (body - body[0]) @ rot.T + body[0]
+    body = R.rotate_y(torch.from_numpy(body - body[0]), torch.tensor(np.radians(turned), dtype=torch.float64)).numpy() + body[0]
     return Clip(np.stack([actor, np.repeat(body[None], frames, 0)], 1), [], "idle")
 
 

@@ -70,7 +70,7 @@ def canonical_transform(reactor_pose: torch.Tensor) -> torch.Tensor:
     return torch.stack([reactor_pose[..., 0, 0], reactor_pose[..., 0, 2], heading(reactor_pose)], -1)
 
 
-def _rotate_y(v: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+def rotate_y(v: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
     """Rotate (..., 3) vectors by yaw about +Y; yaw broadcasts over the leading dims."""
     c, s = torch.cos(yaw), torch.sin(yaw)
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
@@ -86,12 +86,12 @@ def to_canonical(world: torch.Tensor, tf: torch.Tensor) -> torch.Tensor:
     """World points (B, ..., 3) -> canonical frame of transform tf (B, 3)."""
     t = _expand(tf, world.ndim)
     shifted = world - torch.stack([t[..., 0], torch.zeros_like(t[..., 0]), t[..., 1]], -1)
-    return _rotate_y(shifted, -t[..., 2])
+    return rotate_y(shifted, -t[..., 2])
 
 
 def to_world(canon: torch.Tensor, tf: torch.Tensor) -> torch.Tensor:
     t = _expand(tf, canon.ndim)
-    out = _rotate_y(canon, t[..., 2])
+    out = rotate_y(canon, t[..., 2])
     return out + torch.stack([t[..., 0], torch.zeros_like(t[..., 0]), t[..., 1]], -1)
 
 

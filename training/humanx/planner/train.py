@@ -166,11 +166,9 @@ def turned_to_face(seg: np.ndarray, history: int, off_deg: float) -> np.ndarray:
     turn_frames = max(FPS / 2, abs(np.degrees(end - start)) / FACE_TURN_DEG_S * FPS)
     u = np.clip((np.arange(len(seg)) - (history - 1)) / turn_frames, 0.0, 1.0)
     angle = start + (end - start) * (3 * u**2 - 2 * u**3)
-    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
     out = seg.copy()
-    rel = seg[:, REACTOR] - seg[:, REACTOR, :1]
-    out[:, REACTOR, :, 0] = seg[:, REACTOR, :1, 0] + c * rel[..., 0] + s * rel[..., 2]
-    out[:, REACTOR, :, 2] = seg[:, REACTOR, :1, 2] - s * rel[..., 0] + c * rel[..., 2]
+    pelvis = seg[:, REACTOR, :1]
+    out[:, REACTOR] = R.rotate_y(torch.from_numpy(seg[:, REACTOR] - pelvis), torch.from_numpy(angle[:, None])).numpy() + pelvis
     return out
 
 
