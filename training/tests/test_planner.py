@@ -423,3 +423,27 @@ def test_turned_to_face_turns_the_history_off_and_the_future_to_the_actor():
     assert np.all(np.diff(turn) >= -1e-6) and turn[1] - turn[0] < turn[7] - turn[6]  # one way, easing in
     bones = lambda p: np.linalg.norm(p[:, REACTOR, 1:] - p[:, REACTOR, :1], axis=-1)  # noqa: E731
     assert np.allclose(bones(out), bones(seg), atol=1e-5)  # rotated, not bent
+
+
+def test_face_actor_windows_turn_only_facing_kinds(clips, table):
+    import dataclasses
+
+    from humanx.data.clip import DataError
+    from humanx.planner.train import Windows
+
+    kinds = ["idle" if i % 2 else "wave" for i in range(len(clips))]
+    mixed = [dataclasses.replace(c, kind=k) for c, k in zip(clips, kinds)]
+    with pytest.raises(DataError, match="history"):
+        Windows(mixed, 60, table, face_actor=1.0)
+    w = Windows(mixed, 60, table, face_actor=1.0, history=20)
+    rng = np.random.default_rng(0)
+    changed = {"idle": [], "wave": []}
+    for _ in range(20):
+        state = rng.bit_generator.state
+        pos, _, _ = w.sample(1, rng)
+        rng2 = np.random.default_rng(0)
+        rng2.bit_generator.state = state
+        c = w.clips[rng2.choice(len(w.clips), size=1, p=w.weights)[0]]
+        s = rng2.integers(0, c.frames - 60 + 1)
+        changed[c.kind].append(not np.allclose(pos[0].numpy(), c.positions[s : s + 60], atol=1e-6))
+    assert changed["idle"] and all(changed["idle"]) and changed["wave"] and not any(changed["wave"])
