@@ -9,14 +9,15 @@
 // compared over the same seeds.
 //   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 1] [--seed 0] [--policy DIR] [--planner DIR]
 //                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--free-bones] [--trace FILE.json]
-//                            [--xml FILE]
+//                            [--xml FILE] [--steps N]
 // --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --deadband: the
 // planner client's historyDeadband (src/planner/history.ts) instead of its default; --free-bones: the history's plan
 // frames keep the plan's own bone lengths (historyBoneLengths off, as before session 39); --trace: per
 // control step the pelvis, head, ankles, toes and hips (the heading) of the body, the actor and the followed plan, and which of the
 // reactor's geoms touch which of the actor's, how deep, into FILE-<seed>.json;
 // --planner: planner.onnx and planner.json from DIR instead of the shipped ones;
-// --xml: another humanoid.xml for the simulation (a physics variant; the planner's skeleton stays the shipped one).
+// --xml: another humanoid.xml for the simulation (a physics variant; the planner's skeleton stays the shipped one);
+// --steps: the plans' DDIM steps instead of the sidecar's (humanx calm / answers --steps offline).
 // Prints one line per run (stand-ups, when) and one JSON summary.
 import { readFileSync, writeFileSync } from 'node:fs';
 import { resolve } from 'node:path';
@@ -54,6 +55,13 @@ const skel = core.parseSkeletonText(file('public/models/skeleton.json').toString
 const PLANNER_DIR = opt('--planner', 'public/models');
 const plannerFile = `${PLANNER_DIR}/planner.onnx`, model = new Uint8Array(file(plannerFile));
 const sidecar = core.parseSidecarText(file(`${PLANNER_DIR}/planner.json`).toString(), `${PLANNER_DIR}/planner.json`);
+if (opt('--steps', null) !== null) {
+  sidecar.steps = Number(opt('--steps', 0));
+  if (!(Number.isInteger(sidecar.steps) && sidecar.steps >= 1 && sidecar.steps <= sidecar.T)) {
+    console.error(`--steps ${opt('--steps', '')}: the planner's sampler takes 1..${sidecar.T} steps`);
+    process.exit(2);
+  }
+}
 const layout = core.layoutForSkeleton(skel);
 const TRACED = ['pelvis', 'head', 'left_ankle', 'right_ankle', 'left_foot', 'right_foot', 'left_hip', 'right_hip'], TRACED_AT = TRACED.map((n) => skel.jointNames.indexOf(n));
 const HEAD = skel.jointNames.indexOf('head'), PEOPLE = Object.keys(sidecar.people).length;
@@ -202,7 +210,7 @@ await policy.release();
 const mean = all.reduce((a, b) => a + b, 0) / all.length;
 const sd = Math.sqrt(all.reduce((a, b) => a + (b - mean) ** 2, 0) / Math.max(1, all.length - 1));
 console.log(JSON.stringify({
-  runs: RUNS, seconds: SECONDS, latency_steps: LATENCY, seed: SEED, policy: POLICY_DIR, planner: PLANNER_DIR,
+  runs: RUNS, seconds: SECONDS, latency_steps: LATENCY, seed: SEED, policy: POLICY_DIR, planner: PLANNER_DIR, ddim_steps: sidecar.steps,
   stand_ups: all, mean: r(mean, 2), sd: r(sd, 2), runs_without: all.filter((n) => n === 0).length,
   reference_on_air_steps: onAir.reduce((a, b) => a + b, 0),
   wall_s: r((performance.now() - t0) / 1000, 0),

@@ -129,7 +129,7 @@ def cmd_calm(args: argparse.Namespace) -> None:
     try:
         planner = Planner(Path(args.model))
         if args.steps is not None:
-            planner.steps = args.steps
+            planner.use_steps(args.steps)
         r = calm(planner, args.seconds, args.seeds, args.stride, args.distance, args.turned)
     except DataError as e:
         raise UserError(str(e)) from None
@@ -156,6 +156,8 @@ def cmd_answers(args: argparse.Namespace) -> None:
 
     try:
         planner = Planner(Path(args.model))
+        if args.steps is not None:
+            planner.use_steps(args.steps)
         presets = json.loads((Path(args.model).parent / "prompts.json").read_text())
         r = answers(planner, load_clips(Path(args.test)), presets, args.start)
     except FileNotFoundError as e:
@@ -164,7 +166,7 @@ def cmd_answers(args: argparse.Namespace) -> None:
         raise UserError(str(e)) from None
     w, h = r["wave"], r["handshake"]
     print(f"{args.model} on {args.test} (the page's preset prompts, guidance scale {planner.cfg_scale:g}, "
-          f"reactor starting from {'the clip' if args.start == 'clip' else 'a standing pose'}):")
+          f"{planner.steps} DDIM steps, reactor starting from {'the clip' if args.start == 'clip' else 'a standing pose'}):")
     print(f"  wave back:     reactor wrist above its head in {int((w > 0).sum())}/{len(w)} wave clips "
           f"(highest above head: median {np.median(w):+.3f} m, worst {w.min():+.3f} m)")
     print(f"  shake my hand: a reactor wrist within 0.25 m of the actor's right wrist in {int((h < 0.25).sum())}/{len(h)} "
@@ -711,6 +713,7 @@ def _add_planner_parsers(sub) -> None:
     an.add_argument("--test", default="data/procedural/test.npz")
     an.add_argument("--start", choices=["clip", "standing"], default="clip",
                     help="the reactor's first H frames: the clip's, or standing still facing the actor (the page's)")
+    an.add_argument("--steps", type=int, help="DDIM steps (default: the sidecar's)")
     an.set_defaults(func=cmd_answers)
     bp = sub.add_parser("bench-planner", help="planner benchmarks: generator min/h, training it/s, plan latency, file size -> docs/benchmarks.md")
     bp.add_argument("--model", default=str(MODELS_DIR / "planner.onnx"))

@@ -83,6 +83,10 @@ def test_generate_train_export_react(tmp_path, data, capsys):
     assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz"),
                  "--start", "standing"]) == 0
     assert "starting from a standing pose" in capsys.readouterr().out
+    assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz"), "--steps", "1"]) == 0
+    assert "1 DDIM steps" in capsys.readouterr().out
+    assert main(["calm", "--model", str(models / "planner.onnx"), "--seconds", "1", "--seeds", "1", "--steps", "0"]) == 2
+    assert "--steps 0: the planner's sampler takes 1.." in capsys.readouterr().err
     from humanx.planner.react import Planner, react
 
     clip = load_clips(data / "train.npz")[0]

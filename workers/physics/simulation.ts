@@ -947,10 +947,6 @@ function rotate(w: number, x: number, y: number, z: number, v: ArrayLike<number>
 }
 
 /**
- * A ground point p (x, y in p[0], p[1]) that lies (dx, dy) short of the pelvis, moved towards it just enough to be
- * within `radius` (the idle anchor, the leashed reference's shift).
- */
-/**
  * The share (0..1) of the leash's shift (sx, sy) that moves the reference no further along it than the body is
  * (ex, ey: body minus reference): when the plan itself comes to a displaced body, the shift goes instead of
  * carrying the reference past it. Twin of env.py not_past.
@@ -959,6 +955,10 @@ function notPast(sx: number, sy: number, ex: number, ey: number): number {
   return Math.min(1, Math.max(0, (ex * sx + ey * sy) / Math.max(sx * sx + sy * sy, 1e-24)));
 }
 
+/**
+ * A ground point p (x, y in p[0], p[1]) that lies (dx, dy) short of the pelvis, moved towards it just enough to be
+ * within `radius` (the idle anchor, the leashed reference's shift).
+ */
 function pullWithin(p: { [i: number]: number }, dx: number, dy: number, radius: number): void {
   const r = Math.hypot(dx, dy);
   if (r > radius) {

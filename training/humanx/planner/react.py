@@ -44,6 +44,12 @@ class Planner:
         self.stride = m["stride_default"]  # the page's re-plan stride
         self.rng = np.random.default_rng(seed)
 
+    def use_steps(self, steps: int) -> None:
+        """Sample with `steps` DDIM steps instead of the sidecar's (the page drops to fewer under load)."""
+        if not 1 <= steps <= self.diffusion.T:
+            raise DataError(f"--steps {steps}: the planner's sampler takes 1..{self.diffusion.T} steps")
+        self.steps = steps
+
     def plan(self, history: np.ndarray, text: np.ndarray | None) -> np.ndarray:
         hist = torch.from_numpy(history[None]).float()
         tf = R.canonical_transform(hist[:, -1, REACTOR])
