@@ -191,6 +191,23 @@ def test_mixed_phase_feeds_the_models_own_samples_back(tmp_path, clips, table, s
     assert torch.equal(out0["histories"][1], seg[:, S : S + H]) and torch.equal(out0["histories"][2], seg[:, 2 * S : 2 * S + H])
 
 
+def test_long_windows_chain_many_plans_on_the_long_clips_every_few_iterations(tmp_path, table):
+    from humanx.data.clip import DataError
+
+    short, long = synthetic_clips(6, 180, seed=1), synthetic_clips(3, 400, seed=1)
+    H, F, S = TINY.history, TINY.future, 10
+    cfg = tiny_cfg(tmp_path, supervised_iters=0, mixed_iters=0, rollout_iters=3, windows=2, long_windows=20, long_every=3,
+                   stride=S)
+    tr = Trainer(cfg, short + long, table)
+    L = H + 19 * S + F
+    assert 180 < L <= 400 and tr.long_windows.length == L
+    assert tr.long_windows.clips and all(c.frames == 400 for c in tr.long_windows.clips)
+    chained = [len(tr.train_iteration()["histories"]) for _ in range(3)]
+    assert chained == [2, 2, 20]  # the long_every-th iteration, counted from 1
+    with pytest.raises(DataError, match="no clip is at least"):
+        Trainer(cfg, short, table)
+
+
 def test_training_reduces_loss(tmp_path, clips, table):
     cfg = tiny_cfg(tmp_path, supervised_iters=80, mixed_iters=0, rollout_iters=0, lr=3e-3, windows=1)
     tr = Trainer(cfg, clips, table)

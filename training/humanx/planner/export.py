@@ -243,7 +243,8 @@ def sidecar(cfg: TrainConfig, norm: R.Normalizer, ckpt: dict, latency: dict, val
                      "iterations": ckpt["iteration"],
                      "phases": {"supervised": cfg.supervised_iters, "mixed": cfg.mixed_iters, "rollout": cfg.rollout_iters},
                      "windows": cfg.windows, "stride": cfg.stride, "init": cfg.init, "batch": cfg.batch,
-                     "kind_weights": cfg.kind_weights, "validation": val},
+                     "kind_weights": cfg.kind_weights, "validation": val,
+                     **({"long_windows": cfg.long_windows, "long_every": cfg.long_every} if cfg.long_windows else {})},
         "latency": latency,
     }
 

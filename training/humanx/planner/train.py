@@ -47,6 +47,10 @@ class TrainConfig:
     sampler_steps: int = 10  # DDIM steps of the full sampling loop (rollouts, export default)
     cfg_scale: float = 1.0  # classifier-free guidance scale used at inference (sidecar)
     windows: int = 3  # N consecutive windows per sample
+    # every long_every-th iteration chains long_windows windows instead, drawn from the clips that are long enough
+    # (e.g. 20 s idle clips): the drift of a posture over many of its own plans, which N windows never reach (0: off)
+    long_windows: int = 0
+    long_every: int = 2
     stride: int = 10  # S: frames of each window's plan kept before the next (the browser's default re-plan stride)
     init: str | None = None  # an exported planner.onnx to start from (weights and normaliser), e.g. to fine-tune
     kind_weights: dict[str, float] = field(default_factory=dict)  # clip kind -> how much more often its windows are drawn
@@ -322,6 +326,12 @@ class Trainer:
             raise DataError(f"stride {cfg.stride} must be in 1..{F} (the planned frames)")
         self.train_windows = Windows(train, H + (cfg.windows - 1) * cfg.stride + F, table, cfg.kind_weights, cfg.mirror,
                                      cfg.face_actor, H)
+        self.long_windows = None
+        if cfg.long_windows:
+            if cfg.long_every < 1:
+                raise DataError(f"long_every {cfg.long_every} must be at least 1")
+            self.long_windows = Windows(train, H + (cfg.long_windows - 1) * cfg.stride + F, table, cfg.kind_weights,
+                                        cfg.mirror, cfg.face_actor, H)
         self.val_windows = Windows(val, H + F, table)
         self.diffusion = Diffusion(cfg.diffusion_steps)
         self.model = Denoiser(cfg.model)
@@ -373,12 +383,14 @@ class Trainer:
         """One iteration of Alg. 2 over N windows. Returns the mean losses and the world histories used."""
         cfg, H, F = self.cfg, self.cfg.model.history, self.cfg.model.future
         self.model.train()
-        seg, text, mask = self.train_windows.sample(cfg.batch, self.rng)
+        long = self.long_windows is not None and self.iteration % cfg.long_every == cfg.long_every - 1
+        N = cfg.long_windows if long else cfg.windows
+        seg, text, mask = (self.long_windows if long else self.train_windows).sample(cfg.batch, self.rng)
         p = schedule_probability(self.iteration, cfg)
         hist_world = seg[:, :H]  # Z <- {x^0, y^0}
         histories, logs = [], []
         S = cfg.stride
-        for i in range(1, cfg.windows + 1):
+        for i in range(1, N + 1):
             histories.append(hist_world)
             fut_world = seg[:, H + (i - 1) * S : H + (i - 1) * S + F]
             h, z0, tf = window_features(hist_world, fut_world, self.norm, cfg.canonical, cfg.drop_features)
@@ -391,7 +403,7 @@ class Trainer:
             torch.nn.utils.clip_grad_norm_(self.model.parameters(), cfg.grad_clip)
             self.opt.step()
             logs.append({"loss": loss.item(), **parts})
-            if i == cfg.windows:
+            if i == N:
                 break
             content = fut_world[:, :S].clone()  # window i's first S frames: GT unless its sample is fed back
             use = torch.from_numpy(self.rng.random(cfg.batch) < p)
