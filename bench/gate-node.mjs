@@ -42,7 +42,7 @@ export { Simulation } from './workers/physics/simulation.ts';
 export { Policy, buildObservation, parsePolicySpec } from './workers/physics/policy.ts';
 export { PlannerEngine } from './workers/planner/engine.ts';
 export { PlannerClient } from './src/planner/client.ts';
-export { parseSidecarText } from './src/planner/sidecar.ts';
+export { parseSidecarText, ddimTimesteps } from './src/planner/sidecar.ts';
 export { parseSkeletonText } from './src/core/skeleton.ts';
 export { layoutForSkeleton, createState, decodeScalars, DEFAULT_SETTINGS, POSE } from './src/core/protocol.ts';
 export { Puppet } from './src/actor/puppet.ts';
@@ -57,8 +57,10 @@ const plannerFile = `${PLANNER_DIR}/planner.onnx`, model = new Uint8Array(file(p
 const sidecar = core.parseSidecarText(file(`${PLANNER_DIR}/planner.json`).toString(), `${PLANNER_DIR}/planner.json`);
 if (opt('--steps', null) !== null) {
   sidecar.steps = Number(opt('--steps', 0));
-  if (!(Number.isInteger(sidecar.steps) && sidecar.steps >= 1 && sidecar.steps <= sidecar.T)) {
-    console.error(`--steps ${opt('--steps', '')}: the planner's sampler takes 1..${sidecar.T} steps`);
+  try {
+    core.ddimTimesteps(sidecar.T, sidecar.steps); // the sampler's own check of the range
+  } catch (e) {
+    console.error(`--steps: ${e.message}`);
     process.exit(2);
   }
 }

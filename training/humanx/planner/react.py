@@ -46,8 +46,10 @@ class Planner:
 
     def use_steps(self, steps: int) -> None:
         """Sample with `steps` DDIM steps instead of the sidecar's (the page drops to fewer under load)."""
-        if not 1 <= steps <= self.diffusion.T:
-            raise DataError(f"--steps {steps}: the planner's sampler takes 1..{self.diffusion.T} steps")
+        try:
+            self.diffusion.timesteps(steps)  # the sampler's own check of the range
+        except ValueError:
+            raise DataError(f"--steps {steps}: the planner's sampler takes 1..{self.diffusion.T} steps") from None
         self.steps = steps
 
     def plan(self, history: np.ndarray, text: np.ndarray | None) -> np.ndarray:

@@ -324,14 +324,15 @@ class Trainer:
         H, F = cfg.model.history, cfg.model.future
         if not 1 <= cfg.stride <= F:
             raise DataError(f"stride {cfg.stride} must be in 1..{F} (the planned frames)")
-        self.train_windows = Windows(train, H + (cfg.windows - 1) * cfg.stride + F, table, cfg.kind_weights, cfg.mirror,
-                                     cfg.face_actor, H)
+        def chained(n: int) -> Windows:  # segments for n windows S frames apart
+            return Windows(train, H + (n - 1) * cfg.stride + F, table, cfg.kind_weights, cfg.mirror, cfg.face_actor, H)
+
+        self.train_windows = chained(cfg.windows)
         self.long_windows = None
         if cfg.long_windows:
             if cfg.long_every < 1:
                 raise DataError(f"long_every {cfg.long_every} must be at least 1")
-            self.long_windows = Windows(train, H + (cfg.long_windows - 1) * cfg.stride + F, table, cfg.kind_weights,
-                                        cfg.mirror, cfg.face_actor, H)
+            self.long_windows = chained(cfg.long_windows)
         self.val_windows = Windows(val, H + F, table)
         self.diffusion = Diffusion(cfg.diffusion_steps)
         self.model = Denoiser(cfg.model)
