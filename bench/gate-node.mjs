@@ -9,7 +9,7 @@
 // compared over the same seeds.
 //   node bench/gate-node.mjs [--runs 10] [--seconds 60] [--latency 1] [--seed 0] [--policy DIR] [--planner DIR]
 //                            [--idle] [--no-planner] [--no-actor-collisions] [--deadband M] [--free-bones] [--trace FILE.json]
-//                            [--xml FILE] [--steps N]
+//                            [--xml FILE] [--steps N] [--frame-shifts]
 // --idle: the actor stands where it starts; --no-planner: no plans (the reactor tracks its idle pose); --deadband: the
 // planner client's historyDeadband (src/planner/history.ts) instead of its default; --free-bones: the history's plan
 // frames keep the plan's own bone lengths (historyBoneLengths off, as before session 39); --trace: per
@@ -17,7 +17,8 @@
 // reactor's geoms touch which of the actor's, how deep, into FILE-<seed>.json;
 // --planner: planner.onnx and planner.json from DIR instead of the shipped ones;
 // --xml: another humanoid.xml for the simulation (a physics variant; the planner's skeleton stays the shipped one);
-// --steps: the plans' DDIM steps instead of the sidecar's (humanx calm / answers --steps offline).
+// --steps: the plans' DDIM steps instead of the sidecar's (humanx calm / answers --steps offline);
+// --frame-shifts: each history frame keeps its own shift to the body (historyOneShift off, history.ts alignHistory).
 // Prints one line per run (stand-ups, when) and one JSON summary.
 import { readFileSync, writeFileSync } from 'node:fs';
 import { resolve } from 'node:path';
@@ -142,7 +143,7 @@ async function run(i) {
     model: new ArrayBuffer(0), modelFile: plannerFile, sidecar, skeleton: skel, physics, standby: false,
     createWorker: () => worker,
     settings: {
-      planTimeoutMs: 1e9, silenceTimeoutMs: 1e9, enabled: !args.includes('--no-planner'), historyBoneLengths: !args.includes('--free-bones'),
+      planTimeoutMs: 1e9, silenceTimeoutMs: 1e9, enabled: !args.includes('--no-planner'), historyBoneLengths: !args.includes('--free-bones'), historyOneShift: !args.includes('--frame-shifts'),
       ...(DEADBAND !== null ? { historyDeadband: DEADBAND } : {}),
     },
   });

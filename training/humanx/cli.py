@@ -167,16 +167,22 @@ def cmd_answers(args: argparse.Namespace) -> None:
     w, h = r["wave"], r["handshake"]
     print(f"{args.model} on {args.test} (the page's preset prompts, guidance scale {planner.cfg_scale:g}, "
           f"{planner.steps} DDIM steps, reactor starting from {'the clip' if args.start == 'clip' else 'a standing pose'}):")
-    print(f"  wave back:     reactor wrist above its head in {int((w > 0).sum())}/{len(w)} wave clips "
-          f"(highest above head: median {np.median(w):+.3f} m, worst {w.min():+.3f} m)")
-    print(f"  shake my hand: a reactor wrist within 0.25 m of the actor's right wrist in {int((h < 0.25).sum())}/{len(h)} "
-          f"handshake clips (closest: median {np.median(h):.3f} m, worst {h.max():.3f} m)")
+    if len(w):
+        print(f"  wave back:     reactor wrist above its head in {int((w > 0).sum())}/{len(w)} wave clips "
+              f"(highest above head: median {np.median(w):+.3f} m, worst {w.min():+.3f} m)")
+    if len(h):
+        print(f"  shake my hand: a reactor wrist within 0.25 m of the actor's right wrist in {int((h < 0.25).sum())}/{len(h)} "
+              f"handshake clips (closest: median {np.median(h):.3f} m, worst {h.max():.3f} m)")
     lift, slide = r["walk_lift_m"], r["walk_slide_mps"]
     walked = ~np.isnan(lift)
     for col, who in ((0, "planned"), (1, "recorded")):
         if walked[:, col].any():
             print(f"  walking up ({who} reactors, {int(walked[:, col].sum())} walk): ankles rise {np.nanmedian(lift[:, col]):.3f} m "
                   f"(median; lowest {np.nanmin(lift[:, col]):.3f}), a planted ankle slides at {np.nanmedian(slide[:, col]):.2f} m/s")
+    way = r["make_way_m"]
+    if len(way):
+        print(f"  make way (no prompt, {len(way)} clips of an actor walking at the reactor): the pelvises come within "
+              f"{np.median(way[:, 0]):.2f} m planned (median; closest {way[:, 0].min():.2f}), {np.median(way[:, 1]):.2f} m recorded")
 
 
 def cmd_bench_planner(args: argparse.Namespace) -> None:

@@ -208,6 +208,23 @@ def test_long_windows_chain_many_plans_on_the_long_clips_every_few_iterations(tm
         Trainer(cfg, short, table)
 
 
+def test_long_data_keeps_the_long_clips_out_of_the_ordinary_windows(tmp_path, table):
+    from humanx.data.clip import save_clips
+
+    short, long = synthetic_clips(6, 180, seed=1), synthetic_clips(3, 400, seed=2)
+    cfg = tiny_cfg(tmp_path, supervised_iters=0, mixed_iters=0, rollout_iters=3, windows=2, long_windows=20, long_every=3,
+                   stride=10)
+    mixed = Trainer(cfg, short + long, table)  # without long_data, the long clips are drawn by both
+    assert any(c.frames == 400 for c in mixed.train_windows.clips)
+    save_clips(tmp_path / "long.npz", long)
+    cfg.long_data = str(tmp_path / "long.npz")
+    tr = Trainer(cfg, short, table)
+    assert all(c.frames == 180 for c in tr.train_windows.clips)
+    assert len(tr.long_windows.clips) == 3 and all(c.frames == 400 for c in tr.long_windows.clips)
+    assert tr.data_description["long_clips"] == 3
+    assert [len(tr.train_iteration()["histories"]) for _ in range(3)] == [2, 2, 20]
+
+
 def test_training_reduces_loss(tmp_path, clips, table):
     cfg = tiny_cfg(tmp_path, supervised_iters=80, mixed_iters=0, rollout_iters=0, lr=3e-3, windows=1)
     tr = Trainer(cfg, clips, table)

@@ -80,6 +80,7 @@ def test_generate_train_export_react(tmp_path, data, capsys):
     out = capsys.readouterr().out
     kinds = [c.kind for c in load_clips(data / "train.npz")]
     assert f"/{kinds.count('wave')} wave clips" in out and f"/{kinds.count('handshake')} handshake clips" in out
+    assert kinds.count("walk_at") and f"make way (no prompt, {kinds.count('walk_at')} clips" in out
     assert main(["answers", "--model", str(models / "planner.onnx"), "--test", str(data / "train.npz"),
                  "--start", "standing"]) == 0
     assert "starting from a standing pose" in capsys.readouterr().out

@@ -244,7 +244,8 @@ def sidecar(cfg: TrainConfig, norm: R.Normalizer, ckpt: dict, latency: dict, val
                      "phases": {"supervised": cfg.supervised_iters, "mixed": cfg.mixed_iters, "rollout": cfg.rollout_iters},
                      "windows": cfg.windows, "stride": cfg.stride, "init": cfg.init, "batch": cfg.batch,
                      "kind_weights": cfg.kind_weights, "validation": val,
-                     **({"long_windows": cfg.long_windows, "long_every": cfg.long_every} if cfg.long_windows else {})},
+                     **({"long_windows": cfg.long_windows, "long_every": cfg.long_every, "long_data": cfg.long_data}
+                        if cfg.long_windows else {})},
         "latency": latency,
     }
 

@@ -158,7 +158,8 @@ def answers(planner: Planner, clips: list[Clip], presets: list[dict], start: str
     far from the actor as the clip's reactor, facing it (start "standing": the page's idle reactor, which
     has to begin the answer itself). -> {"wave": the highest either reactor wrist rose above its head (m,
     > 0 passes), "handshake": the closest reactor wrist came to the actor's right wrist (m), "walk_lift_m" / "walk_slide_mps":
-    (clips, 2) walking_feet of the handshake reactors, planned and the clip's own}."""
+    (clips, 2) walking_feet of the handshake reactors, planned and the clip's own, "make_way_m": (clips, 2) the closest
+    the planned and the clip's own reactor's pelvis came to the actor's in the MAKE_WAY_KINDS clips, without a prompt}."""
     j = {n: JOINT_NAMES.index(n) for n in ("head", "left_wrist", "right_wrist")}
     out, walks = {}, []
     for kind in ("wave", "handshake"):
@@ -179,7 +180,19 @@ def answers(planner: Planner, clips: list[Clip], presets: list[dict], start: str
     # the handshake reactors walk up: their feet, planned and recorded (NaN where one does not walk)
     for k in ("lift_m", "slide_mps"):
         out[f"walk_{k}"] = np.array([[np.nan if w is None else w[k] for w in pair] for pair in walks]).reshape(-1, 2)
+    # the actor walks at the reactor, no prompt (the page's default): how close the two pelvises come
+    out["make_way_m"] = np.array([[closest_pelvises(react(planner, c, start=start), c.positions[:, ACTOR]),
+                                   closest_pelvises(c.positions[:, REACTOR], c.positions[:, ACTOR])]
+                                  for c in clips if c.kind in MAKE_WAY_KINDS]).reshape(-1, 2)
     return out
+
+
+MAKE_WAY_KINDS = ("walk_at", "walk_in")  # walk_in: scripts/walk-in-clips.py
+
+
+def closest_pelvises(reactor: np.ndarray, actor: np.ndarray) -> float:
+    """The closest the two pelvises come over the floor (m), reactor and actor (T, 22, 3) Y-up world."""
+    return float(np.linalg.norm(reactor[:, 0, [0, 2]] - actor[:, 0, [0, 2]], axis=-1).min())
 
 
 WALKING_MPS = 0.3  # the pelvis walks: faster than this over the floor

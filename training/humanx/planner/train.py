@@ -51,6 +51,9 @@ class TrainConfig:
     # (e.g. 20 s idle clips): the drift of a posture over many of its own plans, which N windows never reach (0: off)
     long_windows: int = 0
     long_every: int = 2
+    # the long roll-outs' clips (a .npz or folder), kept out of the ordinary windows, which would otherwise draw most of
+    # their windows from them (a clip's share grows with its length); None: the clips of `data` that are long enough
+    long_data: str | None = None
     stride: int = 10  # S: frames of each window's plan kept before the next (the browser's default re-plan stride)
     init: str | None = None  # an exported planner.onnx to start from (weights and normaliser), e.g. to fine-tune
     kind_weights: dict[str, float] = field(default_factory=dict)  # clip kind -> how much more often its windows are drawn
@@ -310,7 +313,9 @@ def sample_plan(model, diffusion, history, text, text_mask, steps, cfg_scale=1.0
 
 
 class Trainer:
-    def __init__(self, cfg: TrainConfig, clips: list[Clip] | None = None, text_embeddings: dict | None = None):
+    def __init__(self, cfg: TrainConfig, clips: list[Clip] | None = None, text_embeddings: dict | None = None,
+                 long_clips: list[Clip] | None = None):
+        """`clips` instead of cfg.data's, `long_clips` instead of cfg.long_data's (tests)."""
         self.cfg = cfg
         torch.set_num_threads(cfg.threads)
         random.seed(cfg.seed)
@@ -320,19 +325,23 @@ class Trainer:
         self.gen = torch.Generator().manual_seed(cfg.seed)  # noise of rollouts
         clips = clips if clips is not None else load_data(cfg.data)
         train, val = split_clips(clips, cfg.val_fraction)
-        table = text_embeddings if text_embeddings is not None else text_table(clips)
+        if long_clips is None and cfg.long_windows and cfg.long_data:
+            long_clips = load_data(cfg.long_data)
+        table = text_embeddings if text_embeddings is not None else text_table(clips + (long_clips or []))
         H, F = cfg.model.history, cfg.model.future
         if not 1 <= cfg.stride <= F:
             raise DataError(f"stride {cfg.stride} must be in 1..{F} (the planned frames)")
-        def chained(n: int) -> Windows:  # segments for n windows S frames apart
-            return Windows(train, H + (n - 1) * cfg.stride + F, table, cfg.kind_weights, cfg.mirror, cfg.face_actor, H)
+        def chained(n: int, clips: list[Clip], kind_weights: dict) -> Windows:  # segments for n windows S frames apart
+            return Windows(clips, H + (n - 1) * cfg.stride + F, table, kind_weights, cfg.mirror, cfg.face_actor, H)
 
-        self.train_windows = chained(cfg.windows)
+        self.train_windows = chained(cfg.windows, train, cfg.kind_weights)
         self.long_windows = None
         if cfg.long_windows:
             if cfg.long_every < 1:
                 raise DataError(f"long_every {cfg.long_every} must be at least 1")
-            self.long_windows = chained(cfg.long_windows)
+            # long_data's clips are drawn by length alone: kind_weights are the ordinary windows'
+            self.long_windows = (chained(cfg.long_windows, train, cfg.kind_weights) if long_clips is None
+                                 else chained(cfg.long_windows, long_clips, {}))
         self.val_windows = Windows(val, H + F, table)
         self.diffusion = Diffusion(cfg.diffusion_steps)
         self.model = Denoiser(cfg.model)
@@ -353,6 +362,7 @@ class Trainer:
             "clips": len(clips), "train_clips": len(train), "val_clips": len(val),
             "hours": round(sum(c.frames for c in clips) / FPS / 3600, 3),
             "kinds": sorted({c.kind for c in clips}),
+            **({"long_clips": len(long_clips)} if long_clips is not None and self.long_windows is not None else {}),
         }
         if cfg.init:  # the file may be overwritten by this run's own export: name its content
             import hashlib
