@@ -6,7 +6,7 @@ stood (no gap), the gate's walk-in (tests/e2e/puppet-script.mjs) without its wal
 policy that stands these but falls in `bench/gate-node.mjs` falls on what the glide leaves out (session 38).
 
 Usage: python scripts/walk-in-probe.py [--xml public/models/humanoid.xml] [--policy public/models/policy.onnx | teacher]
-       [--seeds 6] [--speeds 0.6 1.0]
+       [--seeds 6] [--speeds 0.6 1.0] [--retreat M [--retreat-over S]] [--back-steps N]
 Prints per run the closest pelvis-to-pelvis distance and the lowest head height, then how many runs stood.
 """
 
@@ -40,7 +40,13 @@ def main() -> int:
     ap.add_argument("--policy", default=str(MODELS_DIR / "policy.onnx"), help="a policy.onnx, or 'teacher'")
     ap.add_argument("--seeds", type=int, default=6)
     ap.add_argument("--speeds", type=float, nargs="+", default=[0.6, 1.0])
+    ap.add_argument("--retreat", type=float, default=0.0,
+                    help="m: the reference moved this far away from the actor as the walk begins (a target out of its way)")
+    ap.add_argument("--retreat-over", type=float, default=0.0, help="s: the retreat grows to --retreat over this long (0: at once)")
+    ap.add_argument("--back-steps", type=int, default=0,
+                    help="the teacher also weighs swing and pelvis shifts of 3 .. 2 + N units back (LookaheadConfig.candidates)")
     args = ap.parse_args()
+    candidates = LookaheadConfig.candidates + tuple((-(3 + k), 0) for k in range(args.back_steps))
     teacher = args.policy == "teacher"
     try:
         spec = load_spec(args.xml) if teacher else policy_spec(args.xml, Path(args.policy))
@@ -62,9 +68,13 @@ def main() -> int:
             walk = np.full(WALK_COLUMNS, -1.0)
             walk[[WALK_BEGIN, WALK_SPEED, WALK_GAP, WALK_HOLD]] = (0, speed, 0.0, STEPS)
             env.walk_in[0] = walk
-            look = LookaheadTeacher(env, cfg=LookaheadConfig(end_speed_cost=0.0)) if teacher else None
+            away = env.datas[0].xpos[env.pelvis][:2] - env.real_hist[0, -1, 0, :2]
+            away /= np.linalg.norm(away)
+            look = LookaheadTeacher(env, cfg=LookaheadConfig(end_speed_cost=0.0, candidates=candidates)) if teacher else None
             closest, low = np.inf, np.inf
-            for _ in range(STEPS):
+            for k in range(STEPS):
+                if args.retreat:  # (set anew each step, over a policy's leash)
+                    env.ref_shift[0] = args.retreat * min(1.0, (k + 1) / max(args.retreat_over * spec.fps, 1)) * away
                 env.step(look.actions() if teacher else act(env.observe()))
                 pelvis = env.datas[0].xpos[env.pelvis]
                 closest = min(closest, float(np.linalg.norm(env.real_hist[0, -1, 0, :2] - pelvis[:2])))
