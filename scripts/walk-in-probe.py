@@ -6,7 +6,7 @@ stood (no gap), the gate's walk-in (tests/e2e/puppet-script.mjs) without its wal
 policy that stands these but falls in `bench/gate-node.mjs` falls on what the glide leaves out (session 38).
 
 Usage: python scripts/walk-in-probe.py [--xml public/models/humanoid.xml] [--policy public/models/policy.onnx | teacher]
-       [--seeds 6] [--speeds 0.6 1.0] [--retreat M [--retreat-over S]] [--back-steps N]
+       [--seeds 6] [--speeds 0.6 1.0] [--retreat M [--retreat-over S] [--aside]] [--back-steps N]
 Prints per run the closest pelvis-to-pelvis distance and the lowest head height, then how many runs stood.
 """
 
@@ -43,6 +43,7 @@ def main() -> int:
     ap.add_argument("--retreat", type=float, default=0.0,
                     help="m: the reference moved this far away from the actor as the walk begins (a target out of its way)")
     ap.add_argument("--retreat-over", type=float, default=0.0, help="s: the retreat grows to --retreat over this long (0: at once)")
+    ap.add_argument("--aside", action="store_true", help="retreat square to the actor's path (to its right) instead of along it")
     ap.add_argument("--back-steps", type=int, default=0,
                     help="the teacher also weighs swing and pelvis shifts of 3 .. 2 + N units back (LookaheadConfig.candidates)")
     args = ap.parse_args()
@@ -70,6 +71,8 @@ def main() -> int:
             env.walk_in[0] = walk
             away = env.datas[0].xpos[env.pelvis][:2] - env.real_hist[0, -1, 0, :2]
             away /= np.linalg.norm(away)
+            if args.aside:
+                away = np.array([away[1], -away[0]])
             look = LookaheadTeacher(env, cfg=LookaheadConfig(end_speed_cost=0.0, candidates=candidates)) if teacher else None
             closest, low = np.inf, np.inf
             for k in range(STEPS):
