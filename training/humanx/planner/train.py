@@ -313,9 +313,7 @@ def sample_plan(model, diffusion, history, text, text_mask, steps, cfg_scale=1.0
 
 
 class Trainer:
-    def __init__(self, cfg: TrainConfig, clips: list[Clip] | None = None, text_embeddings: dict | None = None,
-                 long_clips: list[Clip] | None = None):
-        """`clips` instead of cfg.data's, `long_clips` instead of cfg.long_data's (tests)."""
+    def __init__(self, cfg: TrainConfig, clips: list[Clip] | None = None, text_embeddings: dict | None = None):
         self.cfg = cfg
         torch.set_num_threads(cfg.threads)
         random.seed(cfg.seed)
@@ -325,14 +323,13 @@ class Trainer:
         self.gen = torch.Generator().manual_seed(cfg.seed)  # noise of rollouts
         clips = clips if clips is not None else load_data(cfg.data)
         train, val = split_clips(clips, cfg.val_fraction)
-        if long_clips is None and cfg.long_windows and cfg.long_data:
-            long_clips = load_data(cfg.long_data)
+        long_clips = load_data(cfg.long_data) if cfg.long_windows and cfg.long_data else None
         table = text_embeddings if text_embeddings is not None else text_table(clips + (long_clips or []))
         H, F = cfg.model.history, cfg.model.future
         if not 1 <= cfg.stride <= F:
             raise DataError(f"stride {cfg.stride} must be in 1..{F} (the planned frames)")
-        def chained(n: int, clips: list[Clip], kind_weights: dict) -> Windows:  # segments for n windows S frames apart
-            return Windows(clips, H + (n - 1) * cfg.stride + F, table, kind_weights, cfg.mirror, cfg.face_actor, H)
+        def chained(n: int, source: list[Clip], kind_weights: dict) -> Windows:  # segments for n windows S frames apart
+            return Windows(source, H + (n - 1) * cfg.stride + F, table, kind_weights, cfg.mirror, cfg.face_actor, H)
 
         self.train_windows = chained(cfg.windows, train, cfg.kind_weights)
         self.long_windows = None
@@ -362,7 +359,7 @@ class Trainer:
             "clips": len(clips), "train_clips": len(train), "val_clips": len(val),
             "hours": round(sum(c.frames for c in clips) / FPS / 3600, 3),
             "kinds": sorted({c.kind for c in clips}),
-            **({"long_clips": len(long_clips)} if long_clips is not None and self.long_windows is not None else {}),
+            **({"long_clips": len(long_clips)} if long_clips is not None else {}),
         }
         if cfg.init:  # the file may be overwritten by this run's own export: name its content
             import hashlib
