@@ -3,8 +3,8 @@
 The page's quality gate (tests/e2e/puppet-script.mjs, 26 s) walks the actor from about 1 m at 1 m/s onto the spot
 where the reactor's pelvis stands. The generator never shows that: its walk_at kind starts 2.3-3 m apart and the actor
 stops 1.5 m or more short, and the only clips that end closer are hugs, where the reactor stays. A planner trained on
-it stands still and is bulldozed (docs/planner/README.md, session 41). Here the actor starts 0.8-1.4 m away and walks
-onto the reactor's spot; the reactor, 130-330 ms after the actor sets off (quicker than the generator's 150-500 ms:
+it stands still and is bulldozed (docs/planner/README.md, session 41). Here the actor starts 0.8-1.4 m away and, after 2-9 s
+of both standing, walks onto the reactor's spot; the reactor, 130-330 ms after the actor sets off (quicker than the generator's 150-500 ms:
 there is no time for more), side-steps back and away (60 %) or backs up quickly, facing the actor. A clip whose two
 pelvises come closer than --keep metres is dropped and the next seed drawn. Kind "walk_in" (for kind_weights), with
 walk_at's prompts; seeds from 600000 on, apart from `humanx data`'s and scripts/long-idle-clips.py's (a test set:
@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
+import humanx.data.procedural.generate as generate
 import humanx.data.procedural.kinds as kinds
 import humanx.data.procedural.prompts as prompts
 from humanx.data.clip import FPS, save_clips
-import humanx.data.procedural.generate as generate
 from humanx.data.procedural.motion import heading, yaw_of
 
 KIND = "walk_in"
@@ -63,6 +63,7 @@ def walk_in(sc: kinds.Scene) -> None:
 
 
 def closest_pelvises(clip) -> float:
+    # humanx.planner.react.closest_pelvises measures the same, but the humanx on PYTHONPATH is the old generator's
     d = clip.positions[:, 0, 0, [0, 2]] - clip.positions[:, 1, 0, [0, 2]]
     return float(np.linalg.norm(d, axis=-1).min())
 
@@ -78,18 +79,19 @@ def main() -> None:
     kinds.SCRIPTS[KIND] = (walk_in, (0.8, 1.4))
     kinds.T_MAX = generate.T_MAX = int(12 * FPS)  # generate.py imported its own copy
     prompts._TABLE[KIND] = prompts._TABLE["walk_at"]
-    clips, seed, dropped = [], args.seed, 0
+    clips, gaps, seed, dropped = [], [], args.seed, 0
     while len(clips) < args.count:
         c = generate.generate_clip(KIND, seed)
         seed += 1
-        if closest_pelvises(c) < args.keep:
+        gap = closest_pelvises(c)
+        if gap < args.keep:
             dropped += 1
             continue
         c.meta["split"] = args.split
         clips.append(c)
+        gaps.append(gap)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     save_clips(Path(args.out), clips)
-    gaps = [closest_pelvises(c) for c in clips]
     print(f"wrote {len(clips)} walk-in clips ({clips[0].meta['generator']}; {dropped} dropped closer than {args.keep} m; "
           f"closest pelvises median {np.median(gaps):.2f} m; {sum(c.frames for c in clips) / FPS / 60:.1f} min) to {args.out}")
 
