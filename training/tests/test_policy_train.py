@@ -26,7 +26,9 @@ from humanx.policy.env import EnvConfig, TrackingEnv
 from humanx.policy.export import export_ensemble
 from humanx.policy.ppo import Trainer
 from humanx.policy.reference import build_reference_set, synthetic_clips
-from humanx.policy.train import CONFIGS, Curriculum, PolicyTrainConfig, Schedule, init_networks, load_reference_clips
+from humanx.policy.spec import load_spec
+from humanx.policy.train import (CONFIGS, Curriculum, PolicyTrainConfig, Schedule, init_networks, load_reference_clips,
+                                  load_reference_set)
 
 
 def test_assist_drops_on_success_and_meets_the_deadline():
@@ -296,6 +298,55 @@ def test_kind_copies_repeat_the_clips_of_a_kind_among_the_references(tmp_path):
     assert len(mined) == len(plain) + 2
 
 
+def test_make_way_clips_are_tracked_as_recorded_and_observed_as_planned(tmp_path):
+    """The make-way clips' reactor is what the env tracks; what it observes is the shipped planner's reaction to the
+    same actor; the other clips observe what they track."""
+    from humanx import axes
+    from humanx.data.clip import REACTOR
+    from humanx.planner.react import Planner, react
+
+    save_clips(tmp_path / "clips.npz", synthetic_clips(2, 40, seed=5, motion=0.3))
+    way = synthetic_clips(2, 60, seed=6, motion=1.0)
+    save_clips(tmp_path / "way.npz", way)
+    cfg = PolicyTrainConfig(data=str(tmp_path / "clips.npz"), make_way_data=str(tmp_path / "way.npz"), make_way_copies=2)
+    spec = cfg.policy_spec()
+    refs = load_reference_set(cfg, spec)
+    assert refs.clips == 2 + 2 * 2
+    assert refs.observes_other(np.arange(refs.clips)).tolist() == [False, False, True, True, True, True]
+    alone = build_reference_set(mujoco.MjModel.from_xml_path(spec.xml_path), spec, way)
+    for c in (2, 3):  # tracked: the recorded reactor, as in a set without plans
+        rows = slice(refs.starts[c], refs.starts[c] + refs.lengths[c])
+        assert np.array_equal(refs.pos[rows], alone.pos[rows.start - 40 * 2 : rows.stop - 40 * 2])
+    plan = axes.to_mujoco(react(Planner(CONFIGS.parents[3] / "public/models/planner.onnx", seed=cfg.seed), way[0]))
+    rows = slice(refs.starts[2], refs.starts[2] + refs.lengths[2])
+    assert np.abs(refs.observed[rows] - plan).max() < 0.02  # the plan, through the hinge angles on the sim body
+    assert np.linalg.norm(refs.observed[rows] - refs.pos[rows], axis=-1).mean() > 0.02  # which is not the recording
+    ordinary = slice(0, refs.starts[2])
+    assert np.array_equal(refs.observed[ordinary], refs.pos[ordinary])
+
+
+def test_the_policy_is_leashed_to_what_it_observes_and_the_teacher_to_what_it_tracks(model):
+    """An observed reactor 0.5 m beside the tracked one: obs_shift brings the observed within the leash of the body
+    (which starts on the tracked), ref_shift stays 0; such clips are never given another clip's actor or a walk-in."""
+    spec = dataclasses.replace(load_spec(CONFIGS.parents[3] / "public/models/humanoid.xml"), ref_leash=0.03)
+    clip = synthetic_clips(1, 30, seed=5)[0]
+    beside = dataclasses.replace(clip, root_pos=clip.root_pos + np.array([0.5, 0.0, 0.0], np.float32))
+    refs = build_reference_set(model, spec, [clip, clip], observed=[None, beside])
+    cfg = EnvConfig(num_envs=2, mismatch_prob=1.0, walk_in_prob=1.0, actor_noise=0.0)
+    env = TrackingEnv(spec, refs, cfg)
+    assert (env.mismatch[env.clip == 1] < 0).all() and (env.walk_in[env.clip == 1, 0] < 0).all()
+    assert (env.mismatch[env.clip == 0] >= 0).all()
+    env.start_at(np.array([0, 1]))
+    assert np.abs(env.ref_shift).max() < 1e-9
+    assert np.linalg.norm(env.obs_shift[1]) == pytest.approx(0.5 - 0.03, abs=1e-3)
+    assert np.abs(env.obs_shift[0]).max() < 1e-9  # a clip observed as tracked: the shifts agree
+    # the observation: the plan beside, leashed, within the leash of the one tracked; unleashed, 0.5 m off
+    assert np.abs(np.diff(env.observe(), axis=0)).max() <= 0.03 + 1e-4
+    unleashed = TrackingEnv(dataclasses.replace(spec, ref_leash=0.0), refs, cfg)
+    unleashed.start_at(np.array([0, 1]))
+    assert np.abs(np.diff(unleashed.observe(), axis=0)).max() > 0.4  # (in the heading frame: not all along one axis)
+
+
 def test_a_run_starts_from_an_exported_policy_or_one_member_of_an_ensemble(tmp_path):
     """On a machine without the runs behind the shipped files: the actor read back from policy.onnx (or from one
     member of an ensemble) acts as the checkpoint it was exported from."""
@@ -329,6 +380,35 @@ def test_a_run_starts_from_an_exported_policy_or_one_member_of_an_ensemble(tmp_p
     wide = PolicyTrainConfig(**{**cfg, "ref_offsets": [1, 2, 3, 9]}).policy_spec()
     with pytest.raises(DataError, match="observes"):
         init_networks(Trainer(TrackingEnv(wide, refs, EnvConfig(num_envs=2)), conf.ppo_config()), run / "policy.onnx", wide)
+
+
+def test_a_leash_set_in_training_averages_with_the_same_leash_set_after_export(tmp_path):
+    import shutil
+
+    cfg = {**tiny_distillation_config(tmp_path, "leashed"), "ref_leash": 0.03, "ref_leash_return": 0.05}
+    (tmp_path / "leashed.json").write_text(json.dumps(cfg))
+    assert main(["train-policy", "--config", str(tmp_path / "leashed.json"), "--no-progress"]) == 0
+    run, later = tmp_path / "leashed", tmp_path / "later"
+    shutil.copytree(run, later)
+    leash = ["policy-leash", str(later / "policy.json"), "--return-speed", "0.05", "--anchor", "pelvis"]
+    assert main(leash + ["--radius", "0.03"]) == 0  # the same rule, now with a set_by
+    assert "set_by" in json.loads((later / "policy.json").read_text())["observation"]["ref_leash"]
+    export_ensemble([run / "policy.onnx", later / "policy.onnx"], tmp_path / "pair")
+    assert main(leash + ["--radius", "0.05"]) == 0  # another rule: not averaged
+    with pytest.raises(DataError, match="differs"):
+        export_ensemble([run / "policy.onnx", later / "policy.onnx"], tmp_path / "pair2")
+
+
+def test_make_way_clips_are_cut_around_their_cue():
+    from humanx.policy.train import around_cue
+
+    clip = dataclasses.replace(synthetic_clips(1, 300, seed=5)[0], meta={"cue_frame": 100})
+    cut = around_cue(clip, 1.0, 2.0)
+    assert cut.frames == 30 + 60 + 1 and cut.meta["cue_frame"] == 30
+    assert np.array_equal(cut.positions, clip.positions[70:161])
+    assert around_cue(clip, 5.0, 20.0).frames == 300  # no further than the clip
+    with pytest.raises(DataError, match="cue_frame"):
+        around_cue(synthetic_clips(1, 30, seed=5)[0], 1.0, 1.0)
 
 
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.json")), ids=lambda p: p.name)

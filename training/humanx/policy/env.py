@@ -133,7 +133,10 @@ class TrackingEnv:
         self.start = np.zeros(n, dtype=int)
         self.real_hist = np.zeros((n, a, len(spec.joint_names), 3))  # y_real, oldest first
         self.feat = np.zeros((n, spec.self_dim))
-        self.ref_shift = np.zeros((n, 2))  # the observed reference's move over the floor (spec.ref_leash)
+        self.ref_shift = np.zeros((n, 2))  # the tracked reference's move over the floor (spec.ref_leash)
+        # the observed one's, where the set observes other joints than it tracks (ReferenceSet.observed); the policy
+        # is leashed to what it observes, as in the page, and the teachers to what they track
+        self.obs_shift = np.zeros((n, 2))
         # walk-in episodes (EnvConfig.walk_in_prob): per env the WALK_* columns, all -1 for other episodes; the
         # actor's glide over the floor so far, per frame of the actor window
         self.walk_in = np.full((n, WALK_COLUMNS), -1.0)
@@ -238,7 +241,10 @@ class TrackingEnv:
         self.frame[env] = s + (self.rng.random(len(env)) * (ln - 1)).astype(int)
         self.start[env] = self.frame[env]
         self.steps[env] = 0
-        mm = self.rng.random(len(env)) < cfg.mismatch_prob
+        # A make-way clip's reactor steps out of its own actor's way: with another's actor, or one gliding in as well,
+        # it would be taught to step aside for no one.
+        own = ~refs.observes_other(self.clip[env])
+        mm = (self.rng.random(len(env)) < cfg.mismatch_prob) & own
         other = self.rng.integers(0, refs.clips, len(env))
         if refs.clips > 1:  # a different clip where there is one; else the same clip, shifted in time
             other = np.where(other == self.clip[env], (other + 1) % refs.clips, other)
@@ -259,7 +265,7 @@ class TrackingEnv:
             push[pushed] = np.stack([v * np.cos(ang), v * np.sin(ang)], 1)
         self.walk_in[env] = -1.0
         if cfg.walk_in_prob > 0:  # drawn only then, as above
-            walks = env[self.rng.random(len(env)) < cfg.walk_in_prob]
+            walks = env[(self.rng.random(len(env)) < cfg.walk_in_prob) & own]
             k, fps = len(walks), self.spec.fps
             self.walk_in[walks, WALK_BEGIN] = self.rng.integers(0, max(1, int(cfg.walk_in_within * fps)), k)
             self.walk_in[walks, WALK_SPEED] = cfg.walk_in_speed * self.rng.uniform(0.5, 1.0, k)
@@ -317,7 +323,7 @@ class TrackingEnv:
             mujoco.mj_forward(self.model, self.datas[i])
         st = self._gather()
         self.feat[env] = self_features(st["pos"][env], st["rot"][env], st["vel"][env], st["angvel"][env])
-        self.ref_shift[env] = 0.0
+        self.ref_shift[env] = self.obs_shift[env] = 0.0
         self._leash(env, st["pos"][env], dt=0.0)
 
     def _anchor(self, pos: np.ndarray) -> np.ndarray:
@@ -325,20 +331,25 @@ class TrackingEnv:
         return pos[..., self.leash_anchor, :2].mean(-2)
 
     def _leash(self, env: np.ndarray, pos: np.ndarray, dt: float) -> None:
-        """spec.ref_leash: the shift shrinks by ref_leash_return·dt and to no further than the body (`not_past`),
-        then is dragged until the body's anchor (`pos`: its joints) is within ref_leash of the reference's (moved by
-        it). Twin of the physics worker's leashReference."""
-        r = self.spec.ref_leash
-        if not r:
+        """spec.ref_leash, for the tracked reference (ref_shift) and, where it differs, the observed (obs_shift)."""
+        if not self.spec.ref_leash:
             return
-        s = self.ref_shift[env]
+        f = self.frame[env]
+        self.ref_shift[env] = self._leashed(self.ref_shift[env], pos, self.refs.pos[f], dt)
+        if self.refs.observed is not None:
+            self.obs_shift[env] = self._leashed(self.obs_shift[env], pos, self.refs.observed[f], dt)
+
+    def _leashed(self, s: np.ndarray, pos: np.ndarray, ref: np.ndarray, dt: float) -> np.ndarray:
+        """The leash's shift s (n, 2) after dt: it shrinks by ref_leash_return·dt and to no further than the body
+        (`not_past`), then is dragged until the body's anchor (`pos`: its joints) is within ref_leash of the
+        reference's (`ref`: its joints, moved by it). Twin of the physics worker's leashReference."""
         n = np.linalg.norm(s, axis=-1, keepdims=True)
         s = s * np.maximum(0.0, 1.0 - self.spec.ref_leash_return * dt / np.maximum(n, 1e-12))
-        e = self._anchor(pos) - self._anchor(self.refs.pos[self.frame[env]])
+        e = self._anchor(pos) - self._anchor(ref)
         s = not_past(s, e)
         e = e - s
         n = np.linalg.norm(e, axis=-1, keepdims=True)
-        self.ref_shift[env] = s + e * np.maximum(0.0, 1.0 - r / np.maximum(n, 1e-12))
+        return s + e * np.maximum(0.0, 1.0 - self.spec.ref_leash / np.maximum(n, 1e-12))
 
     def observe(self) -> np.ndarray:
         env = np.arange(self.cfg.num_envs)
@@ -349,10 +360,12 @@ class TrackingEnv:
         past = np.stack([self._clip_frame(env, o) for o in range(-a + 1, 1)], 1)
         plan = self._planned_actor(past)[:, :, self.key]
         real = self.real_hist[:, :, self.key]
-        ref = self.refs.pos[fut] if self.refs.window is None else self.refs.window[self.frame[env]]
+        seen = self.refs.pos if self.refs.observed is None else self.refs.observed
+        ref = seen[fut] if self.refs.window is None else self.refs.window[self.frame[env]]
         if self.spec.ref_leash:
             ref = ref.copy()
-            s = self.ref_shift[:, None]  # (n, 1, 2), each frame ahead its own share of it
+            # (n, 1, 2), each frame ahead its own share of it
+            s = (self.ref_shift if self.refs.observed is None else self.obs_shift)[:, None]
             body = self._anchor(np.stack([d.xpos[self.body_ids] for d in self.datas]))
             ref[..., :2] += not_past(s, body[:, None] - self._anchor(ref))[:, :, None]
         return build_obs(self.spec, self.feat, pos, rot, ref, plan, real)

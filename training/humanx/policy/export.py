@@ -61,6 +61,16 @@ def export_policy(runner, spec: PolicySpec, out_dir: Path, record: dict | None =
     return onnx_path, json_path
 
 
+def _interface(sidecar: dict) -> dict:
+    """A sidecar without what records how it was made (its training, its onnx file, each rule's set_by): what two
+    policies must share to be averaged. A leash set in training and one set after export by `humanx policy-leash`
+    are the same rule."""
+    def strip(x):
+        return {k: strip(v) for k, v in x.items() if k != "set_by"} if isinstance(x, dict) else x
+
+    return strip({k: v for k, v in sidecar.items() if k not in ("onnx", "training")})
+
+
 def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> tuple[Path, Path]:
     """One policy.onnx whose actions are the mean of the members' (exported policies with equal sidecars but for
     their training record), checked against the members in onnxruntime before writing."""
@@ -87,7 +97,7 @@ def export_ensemble(members: list[Path], out_dir: Path, atol: float = 1e-5) -> t
             name, record = record["members"][k], record["member_training"][k]
         names.append(name)
         records.append(record)
-    interface = [{k: v for k, v in c.items() if k not in ("onnx", "training")} for c in sidecars]
+    interface = [_interface(c) for c in sidecars]
     for m, c in zip(members[1:], interface[1:]):
         if c != interface[0]:
             raise DataError(f"{m}: its policy.json differs from {members[0]}'s (observation, actions or model); not averaged")

@@ -35,7 +35,7 @@ from .env import EnvConfig, TrackingEnv
 from .teacher import BalanceTeacher, TeacherGains
 
 # the env state that the roll-outs copy besides MjData
-_ENV_STATE = ("clip", "frame", "start", "steps", "mismatch", "real_hist", "feat", "ref_shift", "walk_in", "actor_shift")
+_ENV_STATE = ("clip", "frame", "start", "steps", "mismatch", "real_hist", "feat", "ref_shift", "obs_shift", "walk_in", "actor_shift")
 
 
 @dataclass

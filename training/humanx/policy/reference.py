@@ -42,10 +42,21 @@ class ReferenceSet:
     # (F, len(ref_offsets), 22, 3): the joints ahead that the tracker observes at each frame, where they are not the
     # clip's own frames ahead (a page stream, whose plans are replaced before they end: streams.stream_window)
     window: np.ndarray | None = None
+    # (F, 22, 3): the reactor joints that the tracker observes, where they are not the ones it tracks and is rewarded
+    # for: make-way clips (train.py), whose recorded reactor steps out of a walking actor's way while the observed
+    # plan, the page planner's for that actor, barely moves. The teacher shows the student how to make way unasked.
+    observed: np.ndarray | None = None
 
     @property
     def clips(self) -> int:
         return len(self.starts)
+
+    def observes_other(self, clips: np.ndarray) -> np.ndarray:
+        """(len(clips),) bool: whether the tracker observes other joints than it tracks in each of these clips."""
+        if self.observed is None:
+            return np.zeros(len(clips), bool)
+        return np.array([not np.array_equal(self.observed[s : s + n], self.pos[s : s + n])
+                         for s, n in zip(self.starts[clips], self.lengths[clips])])
 
     def amp_transitions(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """n random (s_t, s_t+1) reference pairs, (n, 2 * self_dim)."""
@@ -110,13 +121,19 @@ def _angular_velocity(rot: np.ndarray, dt: float) -> np.ndarray:
 
 
 def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Clip],
-                        qpos: list[np.ndarray | None] | None = None) -> ReferenceSet:
+                        qpos: list[np.ndarray | None] | None = None,
+                        observed: list[Clip | None] | None = None) -> ReferenceSet:
     """qpos: the reactor's qpos per clip where it is already on the sim body (e.g. a stream recorded in
-    the page); otherwise (None) it comes from the clip's angles (qpos_from_clip). The actor always from the clip."""
+    the page); otherwise (None) it comes from the clip's angles (qpos_from_clip). The actor always from the clip.
+    observed: per clip, None or a clip of as many frames whose reactor the tracker observes instead (the set's
+    `observed`; None for all: no such array)."""
     if not clips:
         raise ValueError("no clips to build a reference set from")
     if qpos is not None and (len(qpos) != len(clips) or any(q is not None and len(q) != c.frames for q, c in zip(qpos, clips))):
         raise ValueError("build_reference_set: one qpos array per clip, as many frames as the clip")
+    if observed is not None and (len(observed) != len(clips)
+                                 or any(o is not None and o.frames != c.frames for o, c in zip(observed, clips))):
+        raise ValueError("build_reference_set: one observed clip (or None) per clip, as many frames as the clip")
     data = mujoco.MjData(model)
     body_ids = [model.body(n).id for n in spec.joint_names]
     dt = 1.0 / spec.fps
@@ -132,14 +149,23 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
            "pos": np.empty((f, nb, 3), np.float32), "rot": np.empty((f, nb, 3, 3), np.float32),
            "vel": np.empty((f, nb, 3), np.float32), "angvel": np.empty((f, nb, 3), np.float32),
            "actor": np.empty((f, nb, 3), np.float32), "feat": np.empty((f, spec.self_dim), np.float32)}
-    for c, clip in enumerate(clips):
-        qpos_c = qpos_from_clip(model, spec, clip) if qpos is None or qpos[c] is None else qpos[c]
-        # The reactor's joints as the sim body holds them (equal to the clip's when the heights match).
-        pos, rot = np.empty((clip.frames, nb, 3)), np.empty((clip.frames, nb, 3, 3))
-        for t in range(clip.frames):
+    seen = None if observed is None or all(o is None for o in observed) else np.empty((f, nb, 3), np.float32)
+
+    def joints(qpos_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The reactor's joints and body rotations as the sim body holds them (the clip's when the heights match)."""
+        pos, rot = np.empty((len(qpos_c), nb, 3)), np.empty((len(qpos_c), nb, 3, 3))
+        for t in range(len(qpos_c)):
             data.qpos[:] = qpos_c[t]
             mujoco.mj_kinematics(model, data)
             pos[t], rot[t] = data.xpos[body_ids], data.xmat[body_ids].reshape(-1, 3, 3)
+        return pos, rot
+
+    for c, clip in enumerate(clips):
+        qpos_c = qpos_from_clip(model, spec, clip) if qpos is None or qpos[c] is None else qpos[c]
+        pos, rot = joints(qpos_c)
+        if seen is not None:
+            o = observed[c]
+            seen[starts[c] : starts[c] + clip.frames] = pos if o is None else joints(qpos_from_clip(model, spec, o))[0]
         qvel = qvel_from_qpos(model, qpos_c, dt)
         vel, angvel = np.gradient(pos, dt, axis=0), _angular_velocity(rot, dt)
         rows = slice(starts[c], starts[c] + clip.frames)
@@ -147,7 +173,7 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
                      ("actor", axes.to_mujoco(clip.positions[:, ACTOR])),
                      ("feat", self_features(pos, rot, vel, angvel))):
             out[k][rows] = v
-    return ReferenceSet(starts, lengths, **out)
+    return ReferenceSet(starts, lengths, **out, observed=seen)
 
 
 def synthetic_clips(n: int, frames: int, seed: int = 0, height: float = 1.70, motion: float = 1.0) -> list[Clip]:

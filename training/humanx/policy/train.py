@@ -43,12 +43,14 @@ import torch
 from tqdm import tqdm
 
 from ..cli import MODELS_DIR
-from ..data.clip import ARRAYS, Clip, DataError, load_clips
+from ..data.clip import ARRAYS, FPS, Clip, DataError, load_clips
 from .distill import DistillConfig, distill
 from .env import EnvConfig, TrackingEnv
 from .export import actor_from_onnx, export_policy, split_member
 from .ppo import PPOConfig, Trainer
+from ..planner.react import Planner, react
 from .reference import ReferenceSet, build_reference_set, synthetic_clips
+from .rollouts import reference_clip
 from .spec import REF_OFFSETS, PolicySpec, load_spec
 from .streams import StreamError, stream_pieces
 
@@ -99,6 +101,17 @@ class PolicyTrainConfig:
     # hard negatives by kind, as PHC mines them by clip. The students fail where the reactor walks up to the actor
     # and stops (beckon, handshake, high five, hug), and that is the page's first fall too.
     kind_copies: dict = field(default_factory=dict)
+    # Make-way clips (scripts/walk-in-clips.py: an actor walks at the reactor, who steps out of its way), each among
+    # the references `make_way_copies` times: tracked as recorded, observed as `make_way_planner` plans for their
+    # actor with no prompt (ReferenceSet.observed). The page's plan barely moves when the actor walks in
+    # (docs/planner/README.md), so the policy has to make way on the actor's approach alone.
+    make_way_data: str = ""
+    make_way_planner: str = ""  # a planner.onnx ("": the shipped one)
+    make_way_copies: int = 1
+    # s before and after each make-way clip's cue (meta "cue_frame": the actor sets off) that are kept ([]: all of it).
+    # Whole clips stand still for 2-9 s first, and training episodes start anywhere in a clip: cut, more of them
+    # see the walk-in.
+    make_way_around: list = field(default_factory=list)
     out: str = "runs/policy/cpu"
     models: str = ""  # folder with humanoid.xml + skeleton.json ("": public/models)
     iterations: int = 1000
@@ -232,6 +245,11 @@ def load_reference_set(cfg: PolicyTrainConfig, spec: PolicySpec, extra: bool = F
     model = mujoco.MjModel.from_xml_path(spec.xml_path)
     clips = load_reference_clips(cfg, extra)
     qpos: list = [None] * len(clips)
+    observed: list = [None] * len(clips)
+    if cfg.make_way_data:
+        way, plans = make_way_clips(cfg)
+        k = cfg.make_way_copies
+        clips, qpos, observed = clips + way * k, qpos + [None] * len(way) * k, observed + plans * k
     if cfg.page_streams:
         try:
             pieces, piece_qpos = stream_pieces(cfg.page_streams, model, spec.fps, cfg.stream_piece,
@@ -239,7 +257,33 @@ def load_reference_set(cfg: PolicyTrainConfig, spec: PolicySpec, extra: bool = F
         except StreamError as e:
             raise DataError(str(e)) from None
         clips, qpos = clips + pieces * cfg.stream_copies, qpos + piece_qpos * cfg.stream_copies
-    return build_reference_set(model, spec, clips, qpos)
+        observed += [None] * (len(clips) - len(observed))
+    return build_reference_set(model, spec, clips, qpos, observed)
+
+
+def make_way_clips(cfg: PolicyTrainConfig) -> tuple[list[Clip], list[Clip]]:
+    """The make-way clips (held `hold_end` frames at the end, as the others) and, for each, a clip whose reactor is
+    the planner's reaction to its actor with no prompt."""
+    clips = load_clips(Path(cfg.make_way_data))
+    if cfg.make_way_around:
+        clips = [around_cue(c, *cfg.make_way_around) for c in clips]
+    clips = [hold_last_pose(c, cfg.hold_end) for c in clips] if cfg.hold_end else clips
+    if any(c.angles is None for c in clips):
+        raise DataError(f"{cfg.make_way_data}: clips without joint angles cannot be tracking references")
+    planner = Planner(Path(cfg.make_way_planner or MODELS_DIR / "planner.onnx"), seed=cfg.seed)
+    plans = [reference_clip(c, react(planner, c), None, "make-way plan")[0]
+             for c in tqdm(clips, desc="make-way plans", disable=None)]
+    return clips, plans
+
+
+def around_cue(clip: Clip, before: float, after: float) -> Clip:
+    """The clip's frames from `before` s before its cue (meta "cue_frame") to `after` s after it."""
+    if "cue_frame" not in clip.meta:
+        raise DataError(f"a make-way clip ({clip.kind}) has no cue_frame to cut around")
+    cue = int(clip.meta["cue_frame"])
+    rows = slice(max(0, cue - round(before * FPS)), min(clip.frames, cue + round(after * FPS) + 1))
+    cut = {k: v[rows] for k in ARRAYS if (v := getattr(clip, k)) is not None}
+    return dataclasses.replace(clip, **cut, meta={**clip.meta, "cue_frame": cue - rows.start})
 
 
 def hold_last_pose(clip: Clip, frames: int) -> Clip:
