@@ -325,6 +325,28 @@ def test_make_way_clips_are_tracked_as_recorded_and_observed_as_planned(tmp_path
     assert np.array_equal(refs.observed[ordinary], refs.pos[ordinary])
 
 
+def test_make_way_episodes_begin_at_or_before_the_cue(tmp_path, model):
+    """A make-way clip's episodes begin no later than its cue (the actor sets off); other clips' anywhere."""
+    save_clips(tmp_path / "clips.npz", synthetic_clips(1, 60, seed=5))
+    way = [dataclasses.replace(c, meta={**c.meta, "cue_frame": 6}) for c in synthetic_clips(1, 60, seed=6)]
+    save_clips(tmp_path / "way.npz", way)
+    cfg = PolicyTrainConfig(data=str(tmp_path / "clips.npz"), make_way_data=str(tmp_path / "way.npz"),
+                            standing_clips=0, hold_end=0)
+    spec = cfg.policy_spec()
+    refs = load_reference_set(cfg, spec)
+    assert refs.begin_within.tolist() == [59, 7]
+    env = TrackingEnv(spec, refs, EnvConfig(num_envs=64, mismatch_prob=0.0))
+    began = {0: [], 1: []}
+    for _ in range(4):
+        env.reset(np.arange(64))
+        for c in (0, 1):
+            began[c] += (env.frame[env.clip == c] - refs.starts[c]).tolist()
+    assert 0 <= min(began[1]) and max(began[1]) <= 6
+    assert max(began[0]) > 20  # the ordinary clip's anywhere
+    with pytest.raises(ValueError, match="begin_within"):
+        build_reference_set(model, spec, way, begin_within=[0])
+
+
 def test_the_policy_is_leashed_to_what_it_observes_and_the_teacher_to_what_it_tracks(model):
     """An observed reactor 0.5 m beside the tracked one: obs_shift brings the observed within the leash of the body
     (which starts on the tracked), ref_shift stays 0; such clips are never given another clip's actor or a walk-in."""

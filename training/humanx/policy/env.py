@@ -237,8 +237,8 @@ class TrackingEnv:
         if len(env) == 0:
             return
         self.clip[env] = self.rng.integers(0, refs.clips, len(env))
-        s, ln = refs.starts[self.clip[env]], refs.lengths[self.clip[env]]
-        self.frame[env] = s + (self.rng.random(len(env)) * (ln - 1)).astype(int)
+        s, span = refs.starts[self.clip[env]], refs.begin_spans(self.clip[env])
+        self.frame[env] = s + (self.rng.random(len(env)) * span).astype(int)
         self.start[env] = self.frame[env]
         self.steps[env] = 0
         # A make-way clip's reactor steps out of its own actor's way: with another's actor, or one gliding in as well,

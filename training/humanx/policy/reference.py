@@ -46,6 +46,9 @@ class ReferenceSet:
     # for: make-way clips (train.py), whose recorded reactor steps out of a walking actor's way while the observed
     # plan, the page planner's for that actor, barely moves. The teacher shows the student how to make way unasked.
     observed: np.ndarray | None = None
+    # (C,): each clip's episodes begin within its first so many frames, where not anywhere in it: a make-way clip's
+    # before its cue, or most of them would begin with the actor already past and nothing to make way for.
+    begin_within: np.ndarray | None = None
 
     @property
     def clips(self) -> int:
@@ -57,6 +60,11 @@ class ReferenceSet:
             return np.zeros(len(clips), bool)
         return np.array([not np.array_equal(self.observed[s : s + n], self.pos[s : s + n])
                          for s, n in zip(self.starts[clips], self.lengths[clips])])
+
+    def begin_spans(self, clips: np.ndarray) -> np.ndarray:
+        """(len(clips),) the number of frames of each clip that an episode may begin at."""
+        span = self.lengths[clips] - 1
+        return span if self.begin_within is None else np.minimum(span, self.begin_within[clips])
 
     def amp_transitions(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """n random (s_t, s_t+1) reference pairs, (n, 2 * self_dim)."""
@@ -122,11 +130,13 @@ def _angular_velocity(rot: np.ndarray, dt: float) -> np.ndarray:
 
 def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Clip],
                         qpos: list[np.ndarray | None] | None = None,
-                        observed: list[Clip | None] | None = None) -> ReferenceSet:
+                        observed: list[Clip | None] | None = None,
+                        begin_within: list[int | None] | None = None) -> ReferenceSet:
     """qpos: the reactor's qpos per clip where it is already on the sim body (e.g. a stream recorded in
     the page); otherwise (None) it comes from the clip's angles (qpos_from_clip). The actor always from the clip.
     observed: per clip, None or a clip of as many frames whose reactor the tracker observes instead (the set's
-    `observed`; None for all: no such array)."""
+    `observed`; None for all: no such array). begin_within: per clip, None or the frames (≥ 1) its episodes begin
+    within (the set's `begin_within`)."""
     if not clips:
         raise ValueError("no clips to build a reference set from")
     if qpos is not None and (len(qpos) != len(clips) or any(q is not None and len(q) != c.frames for q, c in zip(qpos, clips))):
@@ -134,6 +144,8 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
     if observed is not None and (len(observed) != len(clips)
                                  or any(o is not None and o.frames != c.frames for o, c in zip(observed, clips))):
         raise ValueError("build_reference_set: one observed clip (or None) per clip, as many frames as the clip")
+    if begin_within is not None and (len(begin_within) != len(clips) or any(b is not None and b < 1 for b in begin_within)):
+        raise ValueError("build_reference_set: one begin_within (None or ≥ 1 frames) per clip")
     data = mujoco.MjData(model)
     body_ids = [model.body(n).id for n in spec.joint_names]
     dt = 1.0 / spec.fps
@@ -173,7 +185,9 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
                      ("actor", axes.to_mujoco(clip.positions[:, ACTOR])),
                      ("feat", self_features(pos, rot, vel, angvel))):
             out[k][rows] = v
-    return ReferenceSet(starts, lengths, **out, observed=seen)
+    within = None if begin_within is None or all(b is None for b in begin_within) else np.array(
+        [n - 1 if b is None else b for b, n in zip(begin_within, lengths)])
+    return ReferenceSet(starts, lengths, **out, observed=seen, begin_within=within)
 
 
 def synthetic_clips(n: int, frames: int, seed: int = 0, height: float = 1.70, motion: float = 1.0) -> list[Clip]:

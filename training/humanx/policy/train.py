@@ -109,8 +109,7 @@ class PolicyTrainConfig:
     make_way_planner: str = ""  # a planner.onnx ("": the shipped one)
     make_way_copies: int = 1
     # s before and after each make-way clip's cue (meta "cue_frame": the actor sets off) that are kept ([]: all of it).
-    # Whole clips stand still for 2-9 s first, and training episodes start anywhere in a clip: cut, more of them
-    # see the walk-in.
+    # Their episodes begin at or before the cue (ReferenceSet.begin_within): whole clips stand still for 2-9 s first.
     make_way_around: list = field(default_factory=list)
     out: str = "runs/policy/cpu"
     models: str = ""  # folder with humanoid.xml + skeleton.json ("": public/models)
@@ -246,10 +245,12 @@ def load_reference_set(cfg: PolicyTrainConfig, spec: PolicySpec, extra: bool = F
     clips = load_reference_clips(cfg, extra)
     qpos: list = [None] * len(clips)
     observed: list = [None] * len(clips)
+    within: list = [None] * len(clips)
     if cfg.make_way_data:
         way, plans = make_way_clips(cfg)
         k = cfg.make_way_copies
         clips, qpos, observed = clips + way * k, qpos + [None] * len(way) * k, observed + plans * k
+        within += [int(c.meta["cue_frame"]) + 1 if "cue_frame" in c.meta else None for c in way] * k
     if cfg.page_streams:
         try:
             pieces, piece_qpos = stream_pieces(cfg.page_streams, model, spec.fps, cfg.stream_piece,
@@ -258,7 +259,8 @@ def load_reference_set(cfg: PolicyTrainConfig, spec: PolicySpec, extra: bool = F
             raise DataError(str(e)) from None
         clips, qpos = clips + pieces * cfg.stream_copies, qpos + piece_qpos * cfg.stream_copies
         observed += [None] * (len(clips) - len(observed))
-    return build_reference_set(model, spec, clips, qpos, observed)
+        within += [None] * (len(clips) - len(within))
+    return build_reference_set(model, spec, clips, qpos, observed, within)
 
 
 def make_way_clips(cfg: PolicyTrainConfig) -> tuple[list[Clip], list[Clip]]:
