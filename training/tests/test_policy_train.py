@@ -347,6 +347,19 @@ def test_make_way_episodes_begin_at_or_before_the_cue(tmp_path, model):
         build_reference_set(model, spec, way, begin_within=[0])
 
 
+def test_make_way_clips_can_be_kept_to_one_way_out(tmp_path):
+    from humanx.policy.train import make_way_clips
+
+    way = [dataclasses.replace(c, meta={**c.meta, "variant": v})
+           for c, v in zip(synthetic_clips(3, 40, seed=6), ("aside", "back", "aside"))]
+    save_clips(tmp_path / "way.npz", way)
+    cfg = PolicyTrainConfig(make_way_data=str(tmp_path / "way.npz"), make_way_variants=["back"], hold_end=0)
+    kept, plans = make_way_clips(cfg)
+    assert len(kept) == len(plans) == 1 and np.array_equal(kept[0].positions, way[1].positions)
+    with pytest.raises(DataError, match="no make-way clips"):
+        make_way_clips(dataclasses.replace(cfg, make_way_variants=["sideways"]))
+
+
 def test_the_policy_is_leashed_to_what_it_observes_and_the_teacher_to_what_it_tracks(model):
     """An observed reactor 0.5 m beside the tracked one: obs_shift brings the observed within the leash of the body
     (which starts on the tracked), ref_shift stays 0; such clips are never given another clip's actor or a walk-in."""

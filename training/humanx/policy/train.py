@@ -108,6 +108,10 @@ class PolicyTrainConfig:
     make_way_data: str = ""
     make_way_planner: str = ""  # a planner.onnx ("": the shipped one)
     make_way_copies: int = 1
+    # only the make-way clips whose reactor makes way so (meta "variant": "aside", "back"; []: all). The student sees
+    # the same still plan and approaching actor in all of them: taught to step left, right or back alike, its mean
+    # action steps nowhere, while "back" (straight away from the actor) follows from what it sees.
+    make_way_variants: list = field(default_factory=list)
     # s before and after each make-way clip's cue (meta "cue_frame": the actor sets off) that are kept ([]: all of it).
     # Their episodes begin at or before the cue (ReferenceSet.begin_within): whole clips stand still for 2-9 s first.
     make_way_around: list = field(default_factory=list)
@@ -267,6 +271,10 @@ def make_way_clips(cfg: PolicyTrainConfig) -> tuple[list[Clip], list[Clip]]:
     """The make-way clips (held `hold_end` frames at the end, as the others) and, for each, a clip whose reactor is
     the planner's reaction to its actor with no prompt."""
     clips = load_clips(Path(cfg.make_way_data))
+    if cfg.make_way_variants:
+        clips = [c for c in clips if c.meta.get("variant") in cfg.make_way_variants]
+        if not clips:
+            raise DataError(f"{cfg.make_way_data}: no make-way clips of the variants {cfg.make_way_variants}")
     if cfg.make_way_around:
         clips = [around_cue(c, *cfg.make_way_around) for c in clips]
     clips = [hold_last_pose(c, cfg.hold_end) for c in clips] if cfg.hold_end else clips
