@@ -325,6 +325,33 @@ def test_make_way_clips_are_tracked_as_recorded_and_observed_as_planned(tmp_path
     assert np.array_equal(refs.observed[ordinary], refs.pos[ordinary])
 
 
+def test_actions_are_residuals_on_the_observed_reference_and_a_teachers_on_what_it_tracks(model):
+    """Where the set observes another reactor than it tracks, the PD targets are the observed one's (the page's are
+    its plan's), and a teacher's actions carry it to the tracked one's: it drives the body as on a set without."""
+    from humanx.policy.teacher import BalanceTeacher
+
+    spec = load_spec(CONFIGS.parents[3] / "public/models/humanoid.xml")
+    tracked, seen = synthetic_clips(1, 30, seed=5, motion=1.0)[0], synthetic_clips(1, 30, seed=6, motion=1.0)[0]
+    both = build_reference_set(model, spec, [tracked], observed=[seen])
+    alone = build_reference_set(model, spec, [tracked])
+    cfg = EnvConfig(num_envs=1, actor_noise=0.0, mismatch_prob=0.0, auto_reset=False)
+    envs = [TrackingEnv(spec, refs, cfg) for refs in (both, alone)]
+    for env in envs:
+        env.start_at(np.array([0]))
+    offset = envs[0].tracked_base_offset()
+    assert np.abs(offset).max() > 0.1 and np.abs(envs[1].tracked_base_offset()).max() == 0.0
+    acts = [BalanceTeacher(e).actions() for e in envs]
+    assert np.allclose(acts[0] - acts[1], offset, atol=1e-4)
+    for e, a in zip(envs, acts):
+        e.step(a)
+    assert np.allclose(envs[0].datas[0].ctrl, envs[1].datas[0].ctrl, atol=1e-5)
+    assert np.allclose(envs[0].datas[0].qpos, envs[1].datas[0].qpos, atol=1e-4)
+    for e in envs:  # a zero action: each set's own reactor's PD targets
+        e.start_at(np.array([0]))
+        e.step(np.zeros((1, model.nu)))
+    assert np.abs(envs[0].datas[0].ctrl - envs[1].datas[0].ctrl).max() > 0.05
+
+
 def test_make_way_episodes_begin_at_or_before_the_cue(tmp_path, model):
     """A make-way clip's episodes begin no later than its cue (the actor sets off); other clips' anywhere."""
     save_clips(tmp_path / "clips.npz", synthetic_clips(1, 60, seed=5))

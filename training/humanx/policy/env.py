@@ -326,6 +326,19 @@ class TrackingEnv:
         self.ref_shift[env] = self.obs_shift[env] = 0.0
         self._leash(env, st["pos"][env], dt=0.0)
 
+    def pd_base(self, qpos: np.ndarray) -> np.ndarray:
+        """(N, nu) spec.pd_base of reference generalised positions `qpos` (F, nq) at each env's next frames."""
+        env = np.arange(self.cfg.num_envs)
+        q_next, q_after = (qpos[self._clip_frame(env, k)][:, self.act_qpos] for k in (1, 2))
+        return self.spec.pd_base(q_next, q_after)
+
+    def tracked_base_offset(self) -> np.ndarray:
+        """(N, nu) actions that move the PD targets from the observed reference's (on which actions are residuals)
+        to the tracked one's: a teacher's actions are residuals on what it tracks. Zero where the two are one."""
+        if self.refs.observed_qpos is None:
+            return np.zeros((self.cfg.num_envs, self.model.nu))
+        return (self.pd_base(self.refs.qpos) - self.pd_base(self.refs.observed_qpos)) / self.spec.action_scale
+
     def _anchor(self, pos: np.ndarray) -> np.ndarray:
         """(..., 2): the ground point the leash measures in poses (..., J, 3), spec.ref_leash_anchor's mean."""
         return pos[..., self.leash_anchor, :2].mean(-2)
@@ -385,8 +398,8 @@ class TrackingEnv:
         """Returns obs, reward, terminated, timed_out, reward terms; done envs are already reset."""
         n, env, spec = self.cfg.num_envs, np.arange(self.cfg.num_envs), self.spec
         nxt = self._clip_frame(env, 1)
-        q_next, q_after = (self.refs.qpos[f][:, self.act_qpos] for f in (nxt, self._clip_frame(env, 2)))
-        ctrl = spec.actions_to_ctrl(actions, spec.pd_base(q_next, q_after))
+        ctrl = spec.actions_to_ctrl(actions, self.pd_base(self.refs.qpos if self.refs.observed_qpos is None
+                                                          else self.refs.observed_qpos))
         self._walk_in_step(nxt)
         real = self._real_actor(env, nxt)
         self.real_hist = np.concatenate([self.real_hist[:, 1:], real[:, None]], 1)

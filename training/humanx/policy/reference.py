@@ -46,6 +46,9 @@ class ReferenceSet:
     # for: make-way clips (train.py), whose recorded reactor steps out of a walking actor's way while the observed
     # plan, the page planner's for that actor, barely moves. The teacher shows the student how to make way unasked.
     observed: np.ndarray | None = None
+    # (F, nq): the observed reactor's generalised positions, beside `observed`: its hinge angles are the PD targets the
+    # actions are residuals on (TrackingEnv.step), as the page's are the plan's. Float32: read, never a reset state.
+    observed_qpos: np.ndarray | None = None
     # (C,): each clip's episodes begin within its first so many frames, where not anywhere in it: a make-way clip's
     # before its cue, or most of them would begin with the actor already past and nothing to make way for.
     begin_within: np.ndarray | None = None
@@ -162,6 +165,7 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
            "vel": np.empty((f, nb, 3), np.float32), "angvel": np.empty((f, nb, 3), np.float32),
            "actor": np.empty((f, nb, 3), np.float32), "feat": np.empty((f, spec.self_dim), np.float32)}
     seen = None if observed is None or all(o is None for o in observed) else np.empty((f, nb, 3), np.float32)
+    seen_qpos = None if seen is None else np.empty((f, model.nq), np.float32)
 
     def joints(qpos_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reactor's joints and body rotations as the sim body holds them (the clip's when the heights match)."""
@@ -177,7 +181,9 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
         pos, rot = joints(qpos_c)
         if seen is not None:
             o = observed[c]
-            seen[starts[c] : starts[c] + clip.frames] = pos if o is None else joints(qpos_from_clip(model, spec, o))[0]
+            o_qpos = qpos_c if o is None else qpos_from_clip(model, spec, o)
+            seen[starts[c] : starts[c] + clip.frames] = pos if o is None else joints(o_qpos)[0]
+            seen_qpos[starts[c] : starts[c] + clip.frames] = o_qpos
         qvel = qvel_from_qpos(model, qpos_c, dt)
         vel, angvel = np.gradient(pos, dt, axis=0), _angular_velocity(rot, dt)
         rows = slice(starts[c], starts[c] + clip.frames)
@@ -187,7 +193,7 @@ def build_reference_set(model: mujoco.MjModel, spec: PolicySpec, clips: list[Cli
             out[k][rows] = v
     within = None if begin_within is None or all(b is None for b in begin_within) else np.array(
         [n - 1 if b is None else b for b, n in zip(begin_within, lengths)])
-    return ReferenceSet(starts, lengths, **out, observed=seen, begin_within=within)
+    return ReferenceSet(starts, lengths, **out, observed=seen, observed_qpos=seen_qpos, begin_within=within)
 
 
 def synthetic_clips(n: int, frames: int, seed: int = 0, height: float = 1.70, motion: float = 1.0) -> list[Clip]:

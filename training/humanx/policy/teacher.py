@@ -198,4 +198,4 @@ class BalanceTeacher:
                 mujoco.mj_jac(m, d, self.jac_p, self.jac_r, d.xpos[ankle], ankle)
                 tau[acts_k] += self.jac_p[:, dofs_k].T @ fs
             acts[i] = tau / self.kp / env.spec.action_scale
-        return acts
+        return acts + env.tracked_base_offset()
