@@ -150,7 +150,8 @@ class BalanceTeacher:
         return out
 
     def actions(self) -> np.ndarray:
-        """(N, nu) residual actions for the env's current state and next reference frame."""
+        """(N, nu) residual actions for the env's current state and next reference frame, on the PD targets of the
+        reference it tracks (which the env's are not where it observes another: TrackingEnv.tracked_base_offset)."""
         env, m, g = self.env, self.env.model, self.g
         n = env.cfg.num_envs
         nxt = env._clip_frame(np.arange(n), 1)
